@@ -1,0 +1,1 @@
+"""The sciltl compiler: parse -> AST -> check -> NNF -> abstraction -> DFA."""

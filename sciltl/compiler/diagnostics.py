@@ -1,0 +1,96 @@
+"""Source spans and user-facing errors (``file:line:col: error: ...`` with a caret)."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class Span:
+    """A region of a source file; lines and columns are 1-based, ``end_col`` exclusive."""
+
+    file: str
+    line: int
+    col: int
+    end_line: int
+    end_col: int
+
+    def __str__(self) -> str:
+        return f"{self.file}:{self.line}:{self.col}"
+
+
+NO_SPAN = Span("<none>", 0, 0, 0, 0)
+
+
+@dataclass
+class Diagnostic:
+    """One error (or note) about a place in a source."""
+
+    message: str
+    span: Span | None = None
+    severity: str = "error"
+    notes: list[str] = field(default_factory=list)
+
+    def render(self, sources: "SourceMap | None" = None) -> str:
+        if self.span is None or self.span.line == 0:
+            head = f"sciltlc: {self.severity}: {self.message}"
+            lines = [head]
+        else:
+            lines = [f"{self.span}: {self.severity}: {self.message}"]
+            text = sources.line(self.span.file, self.span.line) if sources else None
+            if text is not None:
+                lines.append("    " + text.rstrip("\n").expandtabs(1))
+                width = (self.span.end_col - self.span.col) if self.span.end_line == self.span.line else len(text.rstrip()) - self.span.col + 1
+                lines.append("    " + " " * (self.span.col - 1) + "^" + "~" * max(0, width - 1))
+        lines.extend(f"note: {n}" for n in self.notes)
+        return "\n".join(lines)
+
+
+class SourceMap:
+    """The texts of the files a compilation read, for printing source lines under errors."""
+
+    def __init__(self) -> None:
+        self._texts: dict[str, list[str]] = {}
+
+    def add(self, file: str, text: str) -> None:
+        self._texts[file] = text.splitlines()
+
+    def line(self, file: str, line: int) -> str | None:
+        lines = self._texts.get(file)
+        if lines is None or not 1 <= line <= len(lines):
+            return None
+        return lines[line - 1]
+
+
+class SciltlError(Exception):
+    """A user-caused error: carries one or more diagnostics; the CLI prints them and exits 1."""
+
+    def __init__(self, diagnostics: list[Diagnostic] | Diagnostic | str, span: Span | None = None):
+        if isinstance(diagnostics, str):
+            diagnostics = [Diagnostic(diagnostics, span)]
+        elif isinstance(diagnostics, Diagnostic):
+            diagnostics = [diagnostics]
+        self.diagnostics: list[Diagnostic] = list(diagnostics)
+        super().__init__("; ".join(d.message for d in self.diagnostics))
+
+    def render(self, sources: SourceMap | None = None) -> str:
+        return "\n".join(d.render(sources) for d in self.diagnostics)
+
+
+class DiagnosticBag:
+    """Collects independent errors so that several can be reported together."""
+
+    def __init__(self) -> None:
+        self.items: list[Diagnostic] = []
+
+    def error(self, message: str, span: Span | None = None, *notes: str) -> None:
+        self.items.append(Diagnostic(message, span, notes=list(notes)))
+
+    def extend(self, err: SciltlError) -> None:
+        self.items.extend(err.diagnostics)
+
+    def raise_if_any(self) -> None:
+        if self.items:
+            raise SciltlError(list(self.items))
+
+    def __bool__(self) -> bool:
+        return bool(self.items)

@@ -1,0 +1,65 @@
+"""Belief labels as plain data: the atoms over a model's states and the propositions over atoms.
+
+The compiler lowers each abstract proposition of a spec into this form against a compiled model;
+the runtime evaluates it on beliefs. Nothing here refers to the AST.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Union
+
+import numpy as np
+
+DEFAULT_EPS = 1e-9
+
+
+@dataclass
+class LinearAtom:
+    """``p·b op c`` with ``p`` sparse: ``p[idx[k]] = coef[k]``, zero elsewhere."""
+
+    idx: np.ndarray    # int64
+    coef: np.ndarray   # float64
+    op: str            # one of > >= < <=
+    c: float
+    text: str = ""
+
+
+@dataclass
+class ExtremeAtom:
+    """``max_{s in idx} b[s] op c`` (kind 'max') or ``min_{s in idx} b[s] op c`` (kind 'min').
+
+    This is how ``any s: b[s] > c`` (a disjunction of one atom per state) stays one evaluation."""
+
+    kind: str          # 'max' or 'min'
+    idx: np.ndarray    # int64, the states quantified over
+    op: str
+    c: float
+    text: str = ""
+    n_atoms: int = 0   # how many linear atoms it stands for
+
+
+AtomT = Union[LinearAtom, ExtremeAtom]
+# A proposition over atoms: ('atom', i) | ('const', bool) | ('not', e) | ('and', (e, ...)) | ('or', (e, ...))
+PropExpr = tuple
+
+
+@dataclass
+class Labeling:
+    atoms: list[AtomT]
+    props: list[PropExpr]          # in the order of the DFA's props
+    prop_names: list[str]
+    prop_texts: list[str] = field(default_factory=list)
+    eps: float = DEFAULT_EPS
+
+
+def holds(op: str, value: float, c: float, eps: float = DEFAULT_EPS) -> bool:
+    """SEMANTICS §4: non-strict comparisons get ``eps`` of slack, strict ones need ``eps`` margin."""
+    if op == ">=":
+        return value >= c - eps
+    if op == ">":
+        return value > c + eps
+    if op == "<=":
+        return value <= c + eps
+    if op == "<":
+        return value < c - eps
+    raise ValueError(f"unknown comparison {op!r}")

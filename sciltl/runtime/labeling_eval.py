@@ -1,0 +1,259 @@
+"""Evaluating a ``Labeling`` on a belief: atom values → atom truths → proposition truths → letter.
+
+``compile_labeling`` turns the atoms into an inverted index (for each state, the atoms whose
+index set contains it, with its coefficient) and the propositions into postfix programs, so that
+both the numpy path here and the compiled MCTS engine evaluate every atom in one pass over the
+belief's support: the cost follows the support, not the number of states or the size of the
+atoms' index sets.
+
+Extreme atoms need care about states outside the support: they have probability 0, so
+``max_{s in idx} b[s]`` is at least 0 (and ``min`` is 0) whenever some state of ``idx`` is not
+in the support. The count of support states inside ``idx`` tells.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .belief import SparseBelief
+from .labels import ExtremeAtom, Labeling, LinearAtom, PropExpr, holds
+
+# Comparison and atom-kind codes shared with the compiled engine.
+OP_CODES = {">": 0, ">=": 1, "<": 2, "<=": 3}
+KIND_LINEAR, KIND_MAX, KIND_MIN = 0, 1, 2
+# Postfix opcodes of a proposition program.
+P_ATOM, P_CONST, P_NOT, P_AND, P_OR = 0, 1, 2, 3, 4
+
+
+@dataclass
+class CompiledLabeling:
+    """A labeling as flat arrays (see the module docstring)."""
+
+    n_states: int
+    inv_ptr: np.ndarray     # int64 (S+1): entries of state s are inv_ptr[s]:inv_ptr[s+1]
+    inv_atom: np.ndarray    # int32: the atom of each entry
+    inv_coef: np.ndarray    # float64: its coefficient (1 for extreme atoms)
+    atom_kind: np.ndarray   # int8: KIND_*
+    atom_op: np.ndarray     # int8: OP_CODES
+    atom_c: np.ndarray      # float64
+    atom_size: np.ndarray   # int64: distinct states in the atom's index set
+    prog_op: np.ndarray     # int32: postfix opcodes of all propositions, concatenated
+    prog_arg: np.ndarray    # int32
+    prop_start: np.ndarray  # int64 (P+1): program of prop i is prog[prop_start[i]:prop_start[i+1]]
+    eps: float
+
+    @property
+    def n_atoms(self) -> int:
+        return int(self.atom_kind.shape[0])
+
+    @property
+    def n_props(self) -> int:
+        return int(self.prop_start.shape[0] - 1)
+
+
+def flatten_prop(expr: PropExpr, n_atoms: int | None = None) -> tuple[list[int], list[int]]:
+    """A proposition expression as postfix ``(opcodes, args)``; AND/OR carry their arity."""
+    ops: list[int] = []
+    args: list[int] = []
+
+    def go(e: PropExpr) -> None:
+        tag = e[0]
+        if tag == "atom":
+            i = int(e[1])
+            if n_atoms is not None and not 0 <= i < n_atoms:
+                raise ValueError(f"proposition refers to atom {i}, but there are {n_atoms}")
+            ops.append(P_ATOM); args.append(i)
+        elif tag == "const":
+            ops.append(P_CONST); args.append(1 if e[1] else 0)
+        elif tag == "not":
+            go(e[1]); ops.append(P_NOT); args.append(0)
+        elif tag in ("and", "or"):
+            kids = tuple(e[1])
+            if not kids:   # empty conjunction is true, empty disjunction false
+                ops.append(P_CONST); args.append(1 if tag == "and" else 0)
+                return
+            for k in kids:
+                go(k)
+            ops.append(P_AND if tag == "and" else P_OR); args.append(len(kids))
+        else:
+            raise ValueError(f"unknown proposition node {tag!r}")
+
+    go(expr)
+    return ops, args
+
+
+def eval_prop(expr: PropExpr, truths) -> bool:
+    """Reference (recursive) evaluation of a proposition over atom truths."""
+    tag = expr[0]
+    if tag == "atom":
+        return bool(truths[expr[1]])
+    if tag == "const":
+        return bool(expr[1])
+    if tag == "not":
+        return not eval_prop(expr[1], truths)
+    if tag == "and":
+        return all(eval_prop(k, truths) for k in expr[1])
+    if tag == "or":
+        return any(eval_prop(k, truths) for k in expr[1])
+    raise ValueError(f"unknown proposition node {tag!r}")
+
+
+def compile_labeling(labeling: Labeling, n_states: int) -> CompiledLabeling:
+    """Flatten ``labeling`` for a model with ``n_states`` states."""
+    states: list[np.ndarray] = []
+    atoms: list[np.ndarray] = []
+    coefs: list[np.ndarray] = []
+    kind, op, cs, size = [], [], [], []
+    for i, at in enumerate(labeling.atoms):
+        idx = np.asarray(at.idx, dtype=np.int64)
+        if idx.size and (idx.min() < 0 or idx.max() >= n_states):
+            raise ValueError(f"atom {i} ({at.text or at}) refers to a state outside 0..{n_states - 1}")
+        if isinstance(at, LinearAtom):
+            coef = np.asarray(at.coef, dtype=np.float64)
+            if coef.shape != idx.shape:
+                raise ValueError(f"atom {i}: idx and coef differ in length")
+            # Repeated states add up, as in p·b; zero coefficients need no entry.
+            u, inv = np.unique(idx, return_inverse=True)
+            cu = np.bincount(inv, weights=coef, minlength=u.size)
+            nz = cu != 0.0
+            u, cu = u[nz], cu[nz]
+            kind.append(KIND_LINEAR)
+        elif isinstance(at, ExtremeAtom):
+            if at.kind not in ("max", "min"):
+                raise ValueError(f"atom {i}: unknown extreme kind {at.kind!r}")
+            u = np.unique(idx)
+            cu = np.ones(u.size)
+            kind.append(KIND_MAX if at.kind == "max" else KIND_MIN)
+        else:
+            raise TypeError(f"atom {i}: unknown atom type {type(at).__name__}")
+        if at.op not in OP_CODES:
+            raise ValueError(f"atom {i}: unknown comparison {at.op!r}")
+        op.append(OP_CODES[at.op])
+        cs.append(float(at.c))
+        size.append(int(u.size))
+        states.append(u)
+        atoms.append(np.full(u.size, i, dtype=np.int32))
+        coefs.append(cu)
+    if states:
+        st = np.concatenate(states)
+        at_ = np.concatenate(atoms)
+        co = np.concatenate(coefs)
+    else:
+        st, at_, co = np.zeros(0, np.int64), np.zeros(0, np.int32), np.zeros(0)
+    order = np.argsort(st, kind="stable")
+    st, at_, co = st[order], at_[order], co[order]
+    inv_ptr = np.zeros(n_states + 1, dtype=np.int64)
+    np.cumsum(np.bincount(st, minlength=n_states), out=inv_ptr[1:])
+
+    pops: list[int] = []
+    pargs: list[int] = []
+    starts = [0]
+    for e in labeling.props:
+        o, a = flatten_prop(e, len(labeling.atoms))
+        pops += o
+        pargs += a
+        starts.append(len(pops))
+    return CompiledLabeling(
+        n_states=n_states, inv_ptr=inv_ptr, inv_atom=at_.astype(np.int32),
+        inv_coef=co.astype(np.float64), atom_kind=np.array(kind, dtype=np.int8),
+        atom_op=np.array(op, dtype=np.int8), atom_c=np.array(cs, dtype=np.float64),
+        atom_size=np.array(size, dtype=np.int64), prog_op=np.array(pops, dtype=np.int32),
+        prog_arg=np.array(pargs, dtype=np.int32), prop_start=np.array(starts, dtype=np.int64),
+        eps=float(labeling.eps))
+
+
+_OPS = {v: k for k, v in OP_CODES.items()}
+
+
+def atom_values(cl: CompiledLabeling, b: SparseBelief) -> np.ndarray:
+    """The value of every atom's left-hand side (``p·b``, or the max/min) on ``b``."""
+    starts = cl.inv_ptr[b.idx]
+    lens = cl.inv_ptr[b.idx + 1] - starts
+    total = int(lens.sum())
+    offs = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(total)
+    ent_atom = cl.inv_atom[offs]
+    ent_val = np.repeat(b.p, lens)
+    n = cl.n_atoms
+    lin = np.bincount(ent_atom, weights=ent_val * cl.inv_coef[offs], minlength=n)
+    cnt = np.bincount(ent_atom, minlength=n)
+    out = np.empty(n)
+    for i in range(n):
+        k = cl.atom_kind[i]
+        if k == KIND_LINEAR:
+            out[i] = lin[i]
+            continue
+        vals = ent_val[ent_atom == i]
+        missing = cnt[i] < cl.atom_size[i]   # some state of idx has probability 0
+        if k == KIND_MAX:
+            m = float(vals.max()) if vals.size else 0.0
+            out[i] = max(m, 0.0) if missing else m
+        else:
+            m = float(vals.min()) if vals.size else 0.0
+            out[i] = min(m, 0.0) if missing else m
+    return out
+
+
+def atom_truths(cl: CompiledLabeling, b: SparseBelief) -> np.ndarray:
+    """Which atoms hold on ``b`` (tolerance rule of ``holds``)."""
+    v = atom_values(cl, b)
+    return np.array([holds(_OPS[int(cl.atom_op[i])], float(v[i]), float(cl.atom_c[i]), cl.eps)
+                     for i in range(cl.n_atoms)], dtype=bool)
+
+
+def run_programs(cl: CompiledLabeling, truths: np.ndarray) -> np.ndarray:
+    """Proposition truths from atom truths, by running the postfix programs."""
+    out = np.zeros(cl.n_props, dtype=bool)
+    for p in range(cl.n_props):
+        stack: list[bool] = []
+        for k in range(cl.prop_start[p], cl.prop_start[p + 1]):
+            o, a = int(cl.prog_op[k]), int(cl.prog_arg[k])
+            if o == P_ATOM:
+                stack.append(bool(truths[a]))
+            elif o == P_CONST:
+                stack.append(bool(a))
+            elif o == P_NOT:
+                stack.append(not stack.pop())
+            else:
+                args = stack[-a:]
+                del stack[-a:]
+                stack.append(all(args) if o == P_AND else any(args))
+        out[p] = stack[0]
+    return out
+
+
+def prop_truths(cl: CompiledLabeling, b: SparseBelief) -> np.ndarray:
+    """Which propositions (in the DFA's order) hold on ``b``."""
+    return run_programs(cl, atom_truths(cl, b))
+
+
+def letter_of(truths: np.ndarray) -> int:
+    """The DFA letter: bit ``i`` set iff proposition ``i`` holds."""
+    return int(sum(1 << i for i, t in enumerate(truths) if t))
+
+
+def letter(cl: CompiledLabeling, b: SparseBelief) -> int:
+    """The DFA letter ``L(b)``."""
+    return letter_of(prop_truths(cl, b))
+
+
+# Dense references, straight from the definitions (for tests).
+
+def atom_values_dense(labeling: Labeling, b: np.ndarray) -> np.ndarray:
+    out = np.empty(len(labeling.atoms))
+    for i, at in enumerate(labeling.atoms):
+        idx = np.asarray(at.idx, dtype=np.int64)
+        if isinstance(at, LinearAtom):
+            out[i] = float(np.dot(np.asarray(at.coef, dtype=np.float64), b[idx]))
+        elif idx.size == 0:
+            out[i] = 0.0
+        else:
+            out[i] = float(b[idx].max() if at.kind == "max" else b[idx].min())
+    return out
+
+
+def letter_dense(labeling: Labeling, b: np.ndarray) -> int:
+    v = atom_values_dense(labeling, b)
+    truths = [holds(at.op, float(v[i]), float(at.c), labeling.eps)
+              for i, at in enumerate(labeling.atoms)]
+    return letter_of(np.array([eval_prop(e, truths) for e in labeling.props], dtype=bool))

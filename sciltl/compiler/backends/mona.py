@@ -1,0 +1,200 @@
+"""The MONA backend: ltlf2dfa writes the MONA program, we run MONA and read its DFA ourselves.
+
+We do not call ``ltlf2dfa``'s ``to_dfa()``: it writes ``automa.mona`` into its installed package
+directory (a race between concurrent compilations), kills MONA after a fixed 30 s, returns a
+made-up automaton when MONA is missing, and routes guards through sympy. Here MONA runs in a
+private temporary directory with our timeout, and its raw ``-w`` listing (ternary guards over the
+free variables) is parsed directly.
+
+MONA's automaton has an extra initial state 0 whose one transition (on any letter) leads to the
+state for the empty word; that state accepts iff the empty trace satisfies the formula (``G a``,
+``true``). Our contract has no empty trace, so a fresh initial state, non-accepting, takes over
+the transitions of MONA's empty-word state; minimization then drops what is unreachable.
+"""
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+import tempfile
+from dataclasses import dataclass
+from typing import Sequence
+
+from ..diagnostics import SciltlError
+from ..dfa import Cube, SymbolicDFA
+from ..ltl import (Always, And, Atom, BoundedEventually, Const, Eventually, Formula, Iff, Implies,
+                   Next, Not, Or, Prop, Release, Until, WeakNext, WeakUntil)
+
+INSTALL_HINT = "apt-get install mona (or use --backend native)"
+
+
+def mona_path() -> str | None:
+    """The MONA executable on PATH, or None."""
+    return shutil.which("mona")
+
+
+def _name(i: int) -> str:
+    # ltlf2dfa accepts [a-z][a-z0-9_]*; p<i> avoids its keywords (true, false, last, ...) and
+    # keeps MONA's upper-cased variable P<i> away from MONA's own keywords.
+    return f"p{i}"
+
+
+def to_ltlf2dfa_text(f: Formula, index: dict[str, int]) -> str:
+    """``f`` in ltlf2dfa's LTLf syntax, fully parenthesized, propositions renamed ``p<i>``."""
+
+    def go(g: Formula) -> str:
+        if isinstance(g, Const):
+            return "true" if g.value else "false"
+        if isinstance(g, Prop):
+            return _name(index[g.name])
+        if isinstance(g, Not):
+            return f"!({go(g.arg)})"
+        if isinstance(g, Next):
+            return f"X({go(g.arg)})"
+        if isinstance(g, WeakNext):
+            return f"WX({go(g.arg)})"
+        if isinstance(g, Eventually):
+            return f"F({go(g.arg)})"
+        if isinstance(g, Always):
+            return f"G({go(g.arg)})"
+        if isinstance(g, BoundedEventually):
+            a = go(g.arg)
+            out = a
+            for _ in range(g.bound):
+                out = f"(({a}) | X({out}))"
+            return out
+        if isinstance(g, WeakUntil):
+            # ltlf2dfa has no W: φ W ψ = (φ U ψ) | G φ.
+            a, b = go(g.left), go(g.right)
+            return f"((({a}) U ({b})) | G({a}))"
+        ops = {And: "&", Or: "|", Implies: "->", Iff: "<->", Until: "U", Release: "R"}
+        for cls, op in ops.items():
+            if isinstance(g, cls):
+                return f"(({go(g.left)}) {op} ({go(g.right)}))"
+        if isinstance(g, Atom):
+            raise TypeError("build_dfa needs an abstracted formula (Prop/Const leaves), got an Atom")
+        raise TypeError(f"unknown formula node {type(g).__name__}")
+
+    return go(f)
+
+
+_PARSER = None
+
+
+def _parser():
+    # Building ltlf2dfa's LALR parser takes ~40 ms, far more than MONA on a small formula.
+    global _PARSER
+    if _PARSER is None:
+        from ltlf2dfa.parser.ltlf import LTLfParser
+        _PARSER = LTLfParser()
+    return _PARSER
+
+
+def mona_program(f: Formula, props: Sequence[str]) -> str:
+    """The MONA program ltlf2dfa builds for ``f`` (its parser, then ``MonaProgram``)."""
+    from ltlf2dfa.base import MonaProgram
+
+    index = {p: i for i, p in enumerate(props)}
+    parsed = _parser()(to_ltlf2dfa_text(f, index))
+    return MonaProgram(parsed).mona_program()
+
+
+def run_mona(program: str, timeout: float | None = 30.0) -> str:
+    """Run MONA (``-q -u -w``, as ltlf2dfa does) on a program in a private temp directory."""
+    exe = mona_path()
+    if exe is None:
+        raise SciltlError(f"the MONA backend needs the `mona` program, which is not on PATH: "
+                          f"{INSTALL_HINT}")
+    with tempfile.TemporaryDirectory(prefix="sciltl-mona-") as tmp:
+        path = os.path.join(tmp, "formula.mona")
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(program)
+        try:
+            res = subprocess.run([exe, "-q", "-u", "-w", path], capture_output=True, text=True,
+                                 timeout=timeout, cwd=tmp)
+        except subprocess.TimeoutExpired:
+            raise SciltlError(f"MONA did not finish within {timeout} s; raise the timeout or "
+                              f"use --backend native") from None
+    if res.returncode != 0 or "Transitions:" not in res.stdout:
+        msg = (res.stderr.strip() or res.stdout.strip()).splitlines()
+        raise SciltlError("MONA failed: " + (" / ".join(msg[-3:]) if msg else
+                                             f"exit status {res.returncode}"))
+    return res.stdout
+
+
+@dataclass
+class MonaAutomaton:
+    """MONA's raw DFA as printed: its own numbering, its extra state 0 included."""
+
+    free_vars: list[str]
+    init: int
+    accepting: set[int]
+    n_states: int
+    trans: list[list[tuple[str, int]]]     # per state: (ternary guard over free_vars, target)
+
+
+_STATE = re.compile(r"^State (\d+): ([01X]*) -> state (\d+)$")
+
+
+def parse_mona_output(text: str) -> MonaAutomaton:
+    """Read MONA's ``-w`` listing: free variables, initial/accepting states, transitions."""
+    free: list[str] | None = None
+    init = None
+    acc: set[int] = set()
+    n = None
+    trans: dict[int, list[tuple[str, int]]] = {}
+    for line in text.splitlines():
+        line = line.strip()
+        if line.startswith("DFA for formula with free variables:"):
+            free = line.split(":", 1)[1].split()
+        elif line.startswith("Initial state:"):
+            init = int(line.split(":", 1)[1])
+        elif line.startswith("Accepting states:"):
+            acc = {int(x) for x in line.split(":", 1)[1].split()}
+        elif line.startswith("Automaton has"):
+            n = int(line.split()[2])
+        else:
+            m = _STATE.match(line)
+            if m:
+                trans.setdefault(int(m.group(1)), []).append((m.group(2), int(m.group(3))))
+    if free is None or init is None or n is None:
+        raise SciltlError("could not read MONA's output (no DFA listing found)")
+    rows = [trans.get(q, []) for q in range(n)]
+    return MonaAutomaton(free, init, acc, n, rows)
+
+
+def _guard_cube(guard: str, bits: list[int]) -> Cube:
+    care = val = 0
+    for ch, b in zip(guard, bits):
+        if ch == "1":
+            care |= 1 << b
+            val |= 1 << b
+        elif ch == "0":
+            care |= 1 << b
+    return care, val
+
+
+def to_symbolic(m: MonaAutomaton, props: Sequence[str]) -> SymbolicDFA:
+    """Our contract from MONA's automaton: MONA's variables ``P<i>`` back to ``props[i]``, and a
+    fresh non-accepting initial state (index ``m.n_states``) in place of the empty-word state."""
+    bits = []
+    for v in m.free_vars:
+        if not re.fullmatch(r"P\d+", v) or int(v[1:]) >= len(props):
+            raise SciltlError(f"unexpected free variable {v!r} in MONA's output")
+        bits.append(int(v[1:]))
+    trans = [[(_guard_cube(g, bits), t) for g, t in row] for row in m.trans]
+    first = {t for _, t in m.trans[m.init]}
+    if len(first) != 1:
+        raise SciltlError("unexpected MONA automaton: its initial state branches on the letter")
+    empty_word_state = first.pop()
+    trans.append(list(trans[empty_word_state]))
+    accepting = [q in m.accepting for q in range(m.n_states)] + [False]
+    return SymbolicDFA(tuple(props), m.n_states, accepting, trans)
+
+
+def build_symbolic(formula: Formula, props: Sequence[str], timeout: float | None = 30.0
+                   ) -> SymbolicDFA:
+    """The (unminimized) DFA of ``formula`` through ltlf2dfa + MONA."""
+    out = run_mona(mona_program(formula, props), timeout)
+    return to_symbolic(parse_mona_output(out), props)

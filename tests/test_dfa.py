@@ -392,3 +392,75 @@ def test_mona_runs_in_private_directory(tmp_path, monkeypatch: pytest.MonkeyPatc
     after = os.path.getmtime(os.path.join(pkg, "automa.mona")) \
         if os.path.exists(os.path.join(pkg, "automa.mona")) else None
     assert before == after and list(tmp_path.iterdir()) == []
+
+
+# ------------------------------------------------------------------ rendering (dot.py)
+from sciltl.compiler import dot as dotmod  # noqa: E402
+
+LEGEND = {"located": "max_s b(s) > 0.9", "landed": "P(drone == (3,3)) >= 1"}
+
+
+def test_guard_cover_is_exact_and_prime() -> None:
+    rng = random.Random(51)
+    for _ in range(400):
+        n = rng.randint(1, 5)
+        letters = {m for m in range(1 << n) if rng.random() < 0.5}
+        if not letters:
+            continue
+        cubes = dotmod.guard_cubes(letters, n)
+        covered = {m for m in range(1 << n) if any(m & c == v for c, v in cubes)}
+        assert covered == letters
+        primes = set(dotmod.prime_implicants(letters, n))
+        assert all(c in primes for c in cubes) or cubes == [(0, 0)]
+        # No prime can be widened by dropping a literal and stay inside the set.
+        for care, val in primes:
+            for b in range(n):
+                if care >> b & 1:
+                    wider = (care & ~(1 << b), val & ~(1 << b))
+                    assert not {m for m in range(1 << n) if m & wider[0] == wider[1]} <= letters
+    assert dotmod.guard_text(range(8), ("a", "b", "c")) == "true"
+    assert dotmod.guard_text([1, 3, 5, 7], ("a", "b", "c")) == "a"
+    assert dotmod.guard_text([0, 3], ("a", "b")) == "!a & !b | a & b"
+
+
+def test_to_dot_paper() -> None:
+    d = build_dfa(PAPER, "native")
+    s = dotmod.to_dot(d, LEGEND)
+    assert "__start -> q0;" in s and "style=invis" in s
+    assert 'q3 [label="3", shape=doublecircle]' in s
+    assert 'q2 [label="2\\ntrap", style="dashed,filled"' in s
+    assert 'q0 -> q1 [label="located & !landed"]' in s
+    assert 'q1 -> q3 [label="landed"]' in s and 'q3 -> q3 [label="true"]' in s
+    assert "P(drone == (3,3)) &gt;= 1" in s and "legend [shape=plaintext" in s
+    assert s.count(" -> ") == 9    # start arrow + 8 merged edges
+    assert "legend" not in dotmod.to_dot(d)
+
+
+def test_to_json_paper() -> None:
+    d = build_dfa(PAPER, "native")
+    j = json.loads(json.dumps(dotmod.to_json(d, LEGEND)))
+    assert j["props"] == ["located", "landed"] and j["init"] == 0
+    assert j["accepting"] == [3] and j["trap"] == 2 and j["legend"] == LEGEND
+    guards = {(t["from"], t["to"]): t["guard"] for t in j["transitions"]}
+    assert guards[(1, 3)] == "landed" and guards[(0, 2)] == "!located & landed"
+    assert sum(len(t["letters"]) for t in j["transitions"]) == 4 * 4
+
+
+def test_render_svg_png(tmp_path) -> None:
+    import shutil
+
+    if shutil.which("dot") is None:
+        pytest.skip("Graphviz `dot` is not on PATH (apt-get install graphviz)")
+    d = build_dfa(PAPER, "native")
+    svg = dotmod.render(d, tmp_path / "d.svg", "svg", LEGEND)
+    assert "<svg" in svg.read_text() and "trap" in svg.read_text()
+    png = dotmod.render(d, tmp_path / "d.png", "png")
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pytest.raises(SciltlError, match="unknown drawing format"):
+        dotmod.render(d, tmp_path / "d.gif", "gif")
+
+
+def test_render_without_dot(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(SciltlError, match="apt-get install graphviz"):
+        dotmod.render(build_dfa(PAPER, "native"), tmp_path / "d.svg")

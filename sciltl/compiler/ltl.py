@@ -7,6 +7,7 @@ structure.
 """
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from typing import Any, Iterator
 
@@ -192,6 +193,9 @@ _BIN = {Iff: ("<->", 1), Implies: ("->", 2), Or: ("|", 3), And: ("&", 4),
 _UN = {Not: "!", Next: "X", WeakNext: "WX", Eventually: "F", Always: "G"}
 
 
+_SIMPLE = re.compile(r"!?[A-Za-z_][A-Za-z0-9_]*")
+
+
 def to_text(f: Formula, leaf: Any = None) -> str:
     """Print in sciltl spec syntax, with just the parentheses the grammar needs.
 
@@ -204,7 +208,7 @@ def to_text(f: Formula, leaf: Any = None) -> str:
             return g.name
         if isinstance(g, Atom):
             s = leaf(g.pred) if leaf else str(g.pred)
-            return f"({s})" if ctx > 0 else s
+            return f"({s})" if ctx > 0 and not _SIMPLE.fullmatch(s) else s
         if isinstance(g, BoundedEventually):
             return f"F[<={g.bound}] " + go(g.arg, 6)
         if type(g) in _UN:

@@ -16,6 +16,7 @@ import difflib
 import io
 import itertools
 import re
+import warnings
 from collections.abc import Callable
 from fractions import Fraction
 from pathlib import Path
@@ -141,6 +142,18 @@ class _Spans:
                 self._root = yaml.compose(self.text, Loader=_Loader)
             except yaml.YAMLError:
                 self._root = None
+        if path and isinstance(path[-1], _Line):
+            # A block string's content starts on the line after its `|` indicator.
+            node = _locate(self._root, path[:-1], self.file)
+            if node is None:
+                return None
+            ln = node.line + 1 + path[-1].k
+            lines = self.text.splitlines()
+            if ln > len(lines):
+                return node
+            text = lines[ln - 1]
+            col = len(text) - len(text.lstrip()) + 1
+            return Span(self.file, ln, col, ln, len(text.rstrip()) + 1)
         return _locate(self._root, path, self.file)
 
 
@@ -353,8 +366,8 @@ class _Actions:
         return f"expected an action name, found {_desc(ref)}"
 
 
-def _blocks(ctx: _Ctx, data: Any, key: str, acts: _Actions,
-            fields: tuple[str, ...]) -> list[tuple[int, Path_, list]]:
+def _blocks(ctx: _Ctx, data: Any, key: str, acts: _Actions, fields: tuple[str, ...],
+            packable: bool = True) -> list[tuple[int, Path_, Any]]:
     """Split ``transitions``/``observation``/``unavailable`` into (action, path, entries) blocks.
 
     Either a mapping action → list of entries, or one list whose entries start with the action."""
@@ -365,9 +378,10 @@ def _blocks(ctx: _Ctx, data: Any, key: str, acts: _Actions,
             if isinstance(a, str):
                 ctx.add(a, (key, a_name, _KEY))
                 continue
-            if not isinstance(entries, list):
-                ctx.add(f"the entries of '{key}' for action {a_name} must be a list, found {_desc(entries)}",
-                        (key, a_name))
+            if not isinstance(entries, list) and not (packable and isinstance(entries, str)):
+                ctx.add(f"the entries of '{key}' for action {a_name} must be a list"
+                        + (" or a packed table (a block string)" if packable else "")
+                        + f", found {_desc(entries)}", (key, a_name))
                 continue
             out.append((a, (key, a_name), entries))
         return out
@@ -378,20 +392,94 @@ def _blocks(ctx: _Ctx, data: Any, key: str, acts: _Actions,
     return []
 
 
-def _entries(ctx: _Ctx, blocks: list[tuple[int, Path_, list]], acts: _Actions, fields: tuple[str, ...],
-             resolvers: list[Callable[[Any], int | str]]) -> tuple[np.ndarray, ...]:
-    """Flatten blocks into arrays: action (-1 = ``*``), one column per field, probability, block, position."""
-    n = sum(len(b[2]) for b in blocks)
+class _Line:
+    """Path step: content line ``k`` (0-based) of a packed table (a block string)."""
+
+    __slots__ = ("k",)
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+
+
+def _entry_path(block: tuple[int, Path_, Any], pos: int) -> Path_:
+    return block[1] + ((_Line(pos),) if isinstance(block[2], str) else (pos,))
+
+
+def _packed(ctx: _Ctx, text: str, path: Path_, fields: tuple[str, ...],
+            limits: list[int]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A packed table: one entry per line, ``field.. prob`` separated by blanks, all by index.
+
+    Read by numpy in one go; only when that fails is it read line by line to say where."""
     k = len(fields)
-    act = np.empty(n, np.int64)
-    cols = np.empty((k, n), np.int64)
-    prob = np.empty(n, np.float64)
-    blk = np.empty(n, np.int64)
-    pos = np.empty(n, np.int64)
-    j = 0
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an empty table is fine
+            arr = np.loadtxt(io.StringIO(text), ndmin=2, comments=None)
+        if arr.size == 0:
+            arr = arr.reshape(0, k + 1)
+        good = arr.shape[1] == k + 1
+    except ValueError:
+        good = False
+    if good:
+        idx = arr[:, :k]
+        ok = (idx == np.floor(idx)) & (idx >= 0) & (idx < np.array(limits))
+        if ok.all():
+            n_lines = len(text.split("\n")) - (1 if text.endswith("\n") else 0)
+            lines = (np.arange(arr.shape[0], dtype=np.int64) if n_lines == arr.shape[0]
+                     else np.array(_content_lines(text), np.int64))
+            return idx.T.astype(np.int64), arr[:, k].copy(), lines
+    # The slow path: find the offending lines.
+    for ln, line in enumerate(text.split("\n")):
+        parts = line.split()
+        if not parts:
+            continue
+        if len(parts) != k + 1:
+            ctx.add(f"a line of this table is '{' '.join(fields)} prob' ({k + 1} numbers), found "
+                    f"{len(parts)}", path + (_Line(ln),))
+            continue
+        for q in range(k):
+            try:
+                v = int(parts[q])
+            except ValueError:
+                v = -1
+            if not 0 <= v < limits[q]:
+                ctx.add(f"{fields[q]} must be an index 0..{limits[q] - 1} here, found {parts[q]!r}",
+                        path + (_Line(ln),))
+                break
+        else:
+            try:
+                float(parts[k])
+            except ValueError:
+                ctx.add(f"expected a probability, found {parts[k]!r}", path + (_Line(ln),))
+    ctx.check()
+    raise AssertionError("unreachable: numpy rejected a table that reads line by line")
+
+
+def _content_lines(text: str) -> list[int]:
+    """The 0-based line of each non-blank line of a table (numpy skips blank lines)."""
+    return [ln for ln, line in enumerate(text.split("\n")) if line.strip()]
+
+
+def _entries(ctx: _Ctx, blocks: list[tuple[int, Path_, Any]], acts: _Actions, fields: tuple[str, ...],
+             resolvers: list[Callable[[Any], int | str]], limits: list[int]) -> tuple[np.ndarray, ...]:
+    """Flatten blocks into arrays: action (-1 = ``*``), one column per field, probability, block,
+    and the entry's position in its block (list index, or line of a packed table)."""
+    k = len(fields)
+    parts: list[tuple[np.ndarray, ...]] = []
     for b, (a_block, path, entries) in enumerate(blocks):
+        if isinstance(entries, str):
+            cols_b, prob_b, lines_b = _packed(ctx, entries, path, fields, limits)
+            n_b = prob_b.size
+            parts.append((np.full(n_b, a_block, np.int64), cols_b, prob_b, np.full(n_b, b, np.int64), lines_b))
+            continue
         inline = a_block == -2
         names = (("action",) if inline else ()) + fields + ("prob",)
+        n_b = len(entries)
+        act = np.empty(n_b, np.int64)
+        cols = np.empty((k, n_b), np.int64)
+        prob = np.empty(n_b, np.float64)
+        pos = np.empty(n_b, np.int64)
+        j = 0
         for i, e in enumerate(entries):
             if isinstance(e, dict):
                 if set(e) != set(names):
@@ -428,10 +516,16 @@ def _entries(ctx: _Ctx, blocks: list[tuple[int, Path_, list]], acts: _Actions, f
             if p is None:
                 ctx.add(f"expected a probability, found {_desc(e[-1])}", sub(len(names) - 1))
                 continue
-            act[j], prob[j], blk[j], pos[j] = a, p, b, i
+            act[j], prob[j], pos[j] = a, p, i
             j += 1
+        parts.append((act[:j], cols[:, :j], prob[:j], np.full(j, b, np.int64), pos[:j]))
     ctx.check()
-    return act[:j], cols[:, :j], prob[:j], blk[:j], pos[:j]
+    if not parts:
+        return (np.empty(0, np.int64), np.empty((k, 0), np.int64), np.empty(0), np.empty(0, np.int64),
+                np.empty(0, np.int64))
+    return (np.concatenate([q[0] for q in parts]), np.concatenate([q[1] for q in parts], axis=1),
+            np.concatenate([q[2] for q in parts]), np.concatenate([q[3] for q in parts]),
+            np.concatenate([q[4] for q in parts]))
 
 
 def _row_selection(act: np.ndarray, rows: np.ndarray, A: int, S: int) -> list[np.ndarray]:
@@ -532,7 +626,7 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
     available: np.ndarray | None = None
     if "unavailable" in data:
         available = np.ones((A, S), bool)
-        ublocks = _blocks(ctx, data["unavailable"], "unavailable", acts, ("state",))
+        ublocks = _blocks(ctx, data["unavailable"], "unavailable", acts, ("state",), packable=False)
         # Per-action blocks here are plain lists of states, not [state, prob] pairs.
         for a_block, path, entries in ublocks:
             for i, e in enumerate(entries):
@@ -559,6 +653,15 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
     idata = data["initial"]
     if idata == "uniform":
         init[:] = 1.0 / S
+    elif isinstance(idata, str):
+        cols_i, prob_i, lines_i = _packed(ctx, idata, ("initial",), ("state",), [S])
+        st_i = cols_i[0]
+        for e in _duplicates(np.zeros_like(st_i), st_i, np.zeros_like(st_i), 1)[:MAX_ERRORS].tolist():
+            ctx.add(f"state {states_name(var_names, domains, values, int(st_i[e]))} appears twice in "
+                    "'initial'", ("initial", _Line(int(lines_i[e]))))
+        ctx.check()
+        init[st_i] = prob_i
+        init_path = {s: ("initial", _Line(int(ln))) for s, ln in zip(st_i.tolist(), lines_i.tolist())}
     else:
         if isinstance(idata, dict):
             pairs = [(k, v, ("initial", k), ("initial", k), ("initial", k, _KEY)) for k, v in idata.items()]
@@ -592,11 +695,11 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
     # -- transitions ------------------------------------------------------------------------------
     tblocks = _blocks(ctx, data["transitions"], "transitions", acts, ("from", "to"))
     t_act, t_cols, t_prob, t_blk, t_pos = _entries(ctx, tblocks, acts, ("from", "to"),
-                                                  [states.resolve, states.resolve])
+                                                  [states.resolve, states.resolve], [S, S])
     t_from, t_to = t_cols[0], t_cols[1]
 
     def t_path(e: int) -> Path_:
-        return tblocks[int(t_blk[e])][1] + (int(t_pos[e]),)
+        return _entry_path(tblocks[int(t_blk[e])], int(t_pos[e]))
 
     for e in _duplicates(t_act, t_from, t_to, S)[:MAX_ERRORS].tolist():
         ctx.add(f"transition ({_act_label(actions, int(t_act[e]))}, "
@@ -625,11 +728,11 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
     # -- observation ------------------------------------------------------------------------------
     oblocks = _blocks(ctx, data["observation"], "observation", acts, ("state", "obs"))
     o_act, o_cols, o_prob, o_blk, o_pos = _entries(ctx, oblocks, acts, ("state", "obs"),
-                                                  [states.resolve, obs_ref])
+                                                  [states.resolve, obs_ref], [S, Z])
     o_state, o_obs = o_cols[0], o_cols[1]
 
     def o_path(e: int) -> Path_:
-        return oblocks[int(o_blk[e])][1] + (int(o_pos[e]),)
+        return _entry_path(oblocks[int(o_blk[e])], int(o_pos[e]))
 
     for e in _duplicates(o_act, o_state, o_obs, Z)[:MAX_ERRORS].tolist():
         ctx.add(f"observation ({_act_label(actions, int(o_act[e]))}, "
@@ -717,15 +820,22 @@ def _plain(x: Any) -> Any:
     return str(x)
 
 
-def write_yaml(model: Model, out: str | Path | IO[str]) -> None:
+PACK_ABOVE = 20000
+
+
+def write_yaml(model: Model, out: str | Path | IO[str], packed: bool | None = None) -> None:
     """Write ``model`` in the YAML schema, compactly: states as ``product`` when they are the full
-    product of the domains, entries as one flow list per line, states referred to by index.
-    ``load_model`` on the result gives back equal arrays (``meta`` too, except ``source``)."""
+    product of the domains, states referred to by index, entries as one flow list per line or,
+    when ``packed`` (default: more than ``PACK_ABOVE`` entries), as packed tables (block strings,
+    read ~100x faster). ``load_model`` on the result gives back equal arrays (``meta`` too,
+    except ``source``)."""
     if isinstance(out, (str, Path)):
         with open(out, "w", encoding="utf-8") as fh:
-            write_yaml(model, fh)
+            write_yaml(model, fh, packed)
         return
     m = model
+    if packed is None:
+        packed = sum(int(x.size) for x in m.T_probs) + int(np.count_nonzero(m.O)) > PACK_ABOVE
     S, A = m.n_states, m.n_actions
     w = out.write
     w("# sciltl explicit POMDP model; schema: docs/model-yaml.md\n")
@@ -746,11 +856,13 @@ def write_yaml(model: Model, out: str | Path | IO[str]) -> None:
             w("- [" + ", ".join(cells[v][k] for v, k in enumerate(row)) + "]\n")
     w(f"actions: {_flow(list(m.actions))}\n")
     w(f"observations: {_flow(list(m.observations))}\n")
-    w("initial:\n")
     nz = np.flatnonzero(m.init)
-    w("".join(f"- [{s}, {_float(p)}]\n" for s, p in zip(nz.tolist(), m.init[nz].tolist())) if nz.size else "")
     if not nz.size:
-        w("  []\n")
+        w("initial: []\n")
+    else:
+        w("initial: |\n" if packed else "initial:\n")
+        fmt = "  {} {}\n" if packed else "- [{}, {}]\n"
+        w("".join(fmt.format(s, _float(p)) for s, p in zip(nz.tolist(), m.init[nz].tolist())))
     # A name '*' would be read as the wildcard only if no action had that name; see the loader.
     w("transitions:\n")
     for a in range(A):
@@ -760,8 +872,9 @@ def write_yaml(model: Model, out: str | Path | IO[str]) -> None:
         if not rows:
             w(" []\n")
             continue
-        w("\n")
-        w("".join(f"  - [{s}, {t}, {_float(p)}]\n"
+        fmt = "    {} {} {}\n" if packed else "  - [{}, {}, {}]\n"
+        w(" |\n" if packed else "\n")
+        w("".join(fmt.format(s, t, _float(p))
                   for s, t, p in zip(rows, m.T_indices[a].tolist(), m.T_probs[a].tolist())))
     w("observation:\n")
     same = A > 1 and "*" not in m.actions and all(np.array_equal(m.O[0], m.O[a]) for a in range(1, A))
@@ -772,9 +885,14 @@ def write_yaml(model: Model, out: str | Path | IO[str]) -> None:
         if not ss.size:
             w(" []\n")
             continue
-        w("\n")
-        w("".join(f"  - [{s}, {_flow(m.observations[o])}, {_float(p)}]\n"
-                  for s, o, p in zip(ss.tolist(), oo.tolist(), Oa[ss, oo].tolist())))
+        if packed:
+            w(" |\n")
+            w("".join(f"    {s} {o} {_float(p)}\n"
+                      for s, o, p in zip(ss.tolist(), oo.tolist(), Oa[ss, oo].tolist())))
+        else:
+            w("\n")
+            w("".join(f"  - [{s}, {_flow(m.observations[o])}, {_float(p)}]\n"
+                      for s, o, p in zip(ss.tolist(), oo.tolist(), Oa[ss, oo].tolist())))
     if m.available is not None:
         w("unavailable:")
         blocked = [(a, np.flatnonzero(~m.available[a])) for a in range(A)]

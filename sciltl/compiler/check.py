@@ -44,6 +44,7 @@ class CheckedProgram:
     preds: dict[str, BeliefPred]
     specs: dict[str, Spec]
     pred_spans: dict[str, Optional[Span]] = field(default_factory=dict)
+    pred_texts: dict[str, str] = field(default_factory=dict)   # each predicate's source text
 
 
 class _LazyConsts(Mapping):
@@ -187,7 +188,8 @@ class Checker:
         self.bag.raise_if_any()
         values = {k: _plain(v) for k, v in const_map.values.items()}
         return CheckedProgram(self.program.file, self.sources, values, model, checked_preds,
-                              checked_specs, {n: d.name_span for n, d in preds.items()})
+                              checked_specs, {n: d.name_span for n, d in preds.items()},
+                              {n: self._text(d.body.span) for n, d in preds.items()})
 
     def _const_scope(self, where: str) -> Scope:
         return Scope(self.consts, self.defs, self.symbols, where=where)
@@ -329,7 +331,7 @@ class Checker:
                 continue
             bad = cosafe_violations(f, leaf)
             for node, msg in bad:
-                self.bag.error(f"spec `{name}` is not co-safe: {msg}", node.span)
+                self.bag.error(f"spec `{name}`: {msg}", node.span)
             if not bad:
                 out[name] = Spec(name, f, to_nnf(f), d.name_span)
         return out

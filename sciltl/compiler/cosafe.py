@@ -9,7 +9,7 @@ from __future__ import annotations
 from .ltl import Always, Formula, Not, Release, WeakNext, WeakUntil, to_text, walk
 from .nnf import to_nnf
 
-_WHY = "a violation of it can never be seen on a finite prefix, so no finite run can satisfy it"
+_WHY = "its satisfaction can never be seen on a finite prefix, so no finite run proves it"
 _NAMES = {Always: "G (always)", Release: "R (release)", WeakUntil: "W (weak until)"}
 
 

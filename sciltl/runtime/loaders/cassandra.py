@@ -43,6 +43,9 @@ _INT = re.compile(r"\d+\Z")
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-.+']*\Z")
 _HEADER = ("discount", "values", "states", "actions", "observations")
 _ENTRY = ("T", "O", "R")
+# Words that begin a line of the format: as names they would make a forgotten ':' swallow the
+# rest of the file into a name list (pomdp-solve's lexer reserves them too).
+_RESERVED = frozenset(_HEADER + _ENTRY + ("start",))
 
 
 class _Sel:
@@ -130,7 +133,10 @@ class _Parser:
             out.append(float(tok))
         if len(out) < count:
             self.i = i0 + len(out)
-            raise self.err(f"expected {count} numbers for {what}, found {len(out)} before {self.what()}")
+            if out:  # point at the short group itself, not at whatever follows it
+                raise self.err(f"expected {count} numbers for {what}, found {len(out)} "
+                               f"(followed by {self.what()})", i0, self.i - 1)
+            raise self.err(f"expected {count} numbers for {what}, found {self.what()}")
         self.i = stop
         return out
 
@@ -150,6 +156,9 @@ class _Parser:
         seen: dict[str, int] = {}
         while self.i < self.n and not self.at_keyword():
             tok = self.t[self.i]
+            if tok in _RESERVED:
+                raise self.err(f"{tok!r} starts a header line or an entry and cannot be a name here; "
+                               f"expected ':' after it")
             if not _NAME.match(tok):
                 raise self.err(f"expected a name in the list of {kind} (names start with a letter), found {tok!r}")
             if tok in seen:

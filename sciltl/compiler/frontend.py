@@ -1,0 +1,113 @@
+"""The compiler's front door: a spec file (or text) to a checked program, and a spec to its DFA.
+
+This is the Python API most users want::
+
+    from sciltl.compiler.frontend import compile_file
+    c = compile_file("examples/drone.sciltl")          # the first spec, auto backend
+    c.dfa.accepts([{"located"}, {"landed"}])
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Iterable, Optional
+
+from . import ltl
+from .abstraction import Abstraction, abstract
+from .check import CheckedProgram, Spec, check_file, check_text
+from .dfa import DFA
+from .diagnostics import SciltlError
+
+
+@dataclass
+class CompiledSpec:
+    """A spec lowered to its DFA, with what the runtime needs to label beliefs."""
+
+    program: CheckedProgram
+    spec: Spec
+    abstraction: Abstraction
+    dfa: DFA
+    backend: str
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    def legend(self) -> dict[str, str]:
+        """Each proposition with the predicate text it stands for."""
+        out = {}
+        for p, pred in zip(self.abstraction.props, self.abstraction.preds):
+            body = self.program.pred_texts.get(pred.text)
+            out[p] = f"{pred.text} := {body}" if body else pred.text
+        return out
+
+    def run(self, trace: Iterable[Iterable[str]]) -> int:
+        """The DFA state after reading a trace of proposition sets."""
+        from .dfa import run_trace
+        return run_trace(self.dfa, list(trace))
+
+
+def select_spec(program: CheckedProgram, name: Optional[str]) -> Spec:
+    if not program.specs:
+        raise SciltlError(f"{program.file}: no spec to compile (declare `spec NAME := ...;`)")
+    if name is None:
+        return next(iter(program.specs.values()))
+    if name not in program.specs:
+        have = ", ".join(program.specs)
+        raise SciltlError(f"{program.file}: no spec `{name}` (the file has: {have})")
+    return program.specs[name]
+
+
+def compile_program(program: CheckedProgram, spec: Optional[str] = None, backend: str = "auto",
+                    timeout: float = 30.0) -> CompiledSpec:
+    """Abstract a checked spec and build its minimal DFA."""
+    from .backends import build_dfa
+
+    s = select_spec(program, spec)
+    ab = abstract(s.nnf)
+    chosen = resolve_backend(backend)
+    dfa = reorder_props(build_dfa(ab.formula, backend=chosen, timeout=timeout), ab.props)
+    return CompiledSpec(program, s, ab, dfa, chosen)
+
+
+def compile_file(path: str | Path, spec: Optional[str] = None, sets: dict[str, str] | None = None,
+                 backend: str = "auto", model_path: str | None = None,
+                 timeout: float = 30.0) -> CompiledSpec:
+    """Check a .sciltl file and compile one of its specs (the first by default) to a DFA."""
+    return compile_program(check_file(path, sets, model_path), spec, backend, timeout)
+
+
+def compile_text(text: str, spec: Optional[str] = None, file: str = "<input>",
+                 sets: dict[str, str] | None = None, backend: str = "auto") -> CompiledSpec:
+    """Like ``compile_file``, from a source text."""
+    return compile_program(check_text(text, file, sets), spec, backend)
+
+
+def resolve_backend(backend: str) -> str:
+    """``auto`` is MONA when its binary is on PATH, else the native construction."""
+    import shutil
+
+    if backend == "auto":
+        return "mona" if shutil.which("mona") else "native"
+    if backend not in ("mona", "native"):
+        raise SciltlError(f"unknown DFA backend `{backend}` (use mona or native)")
+    return backend
+
+
+def reorder_props(dfa: DFA, props: tuple[str, ...]) -> DFA:
+    """The same automaton over ``props`` in the given order (letters re-indexed)."""
+    import numpy as np
+
+    if tuple(dfa.props) == tuple(props):
+        return dfa
+    missing = [p for p in dfa.props if p not in props]
+    if missing:
+        raise ValueError(f"DFA propositions {missing} are not among {props}")
+    P = len(props)
+    letters = np.arange(1 << P)
+    old = np.zeros(1 << P, dtype=np.int64)
+    for j, name in enumerate(dfa.props):
+        bit = props.index(name)
+        old |= ((letters >> bit) & 1) << j
+    delta = dfa.delta[:, old].astype(np.int32)
+    return DFA(tuple(props), delta, dfa.init, dfa.accepting.copy(), dfa.trap)

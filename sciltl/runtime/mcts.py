@@ -1,0 +1,937 @@
+"""MCTS on the product belief MDP (SEMANTICS §8, the paper's Algorithm 1), compiled with numba.
+
+The tree lives in preallocated arrays: per node its DFA state, status, visit count, the slice of
+a shared pool that holds its exact belief (support indices and probabilities), the observation
+that led to it and its next sibling; per (node, action) the visit count, the running mean of the
+return and the first child. Children of an action are a linked list of observation nodes, so a
+model with many observations costs only the children actually seen. When an array is full the
+compiled search stops before the next simulation, the Python side doubles it and the search goes
+on: nothing in the hot loop allocates.
+
+A simulation samples ``s ~ B(root)``, descends by UCB1 (untried actions first, ties broken at
+random), samples ``s' ~ T(s, a, ·)`` and ``o ~ O(a, s', ·)``, adds one node with its exact
+belief, then rolls out to ``d_max`` actions from the root, updating the exact belief and the DFA
+state at every step. The return is 1 if the DFA reaches acceptance within ``d_max`` actions (the
+path ends there), 0 on the trap or at the depth limit.
+
+Every random draw comes from a xoshiro256** generator whose state is an array owned by the
+engine, so the same seed gives the same tree, bit for bit, independent of any global state.
+
+Importing this module imports numba (compiled functions are cached on disk; the first call in a
+fresh checkout compiles them, which takes a while once). ``sciltl.runtime`` does not import it.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+from numba import njit
+
+from ..compiler.dfa import DFA
+from .belief import SparseBelief
+from .labeling_eval import CompiledLabeling, compile_labeling
+from .labels import Labeling
+from .model import Model
+from .product import dfa_distance
+
+ROLLOUTS = {"uniform": 0, "greedy": 1}
+ST_RUNNING, ST_ACCEPT, ST_TRAP, ST_STUCK = 0, 1, 2, 3
+_MASK64 = (1 << 64) - 1
+
+
+# ---------------------------------------------------------------------------------------------
+# Random numbers: xoshiro256**, state in a uint64[4] array.
+
+def seed_state(seed: int) -> np.ndarray:
+    """A xoshiro256** state from an integer seed, by splitmix64 (as its authors recommend)."""
+    x = int(seed) & _MASK64
+    out = np.empty(4, dtype=np.uint64)
+    for i in range(4):
+        x = (x + 0x9E3779B97F4A7C15) & _MASK64
+        z = x
+        z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK64
+        z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK64
+        out[i] = z ^ (z >> 31)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _rotl(x, k):
+    return (x << np.uint64(k)) | (x >> np.uint64(64 - k))
+
+
+@njit(cache=True, inline="always")
+def _next_u64(st):
+    s0 = st[0]
+    s1 = st[1]
+    s2 = st[2]
+    s3 = st[3]
+    result = _rotl(s1 * np.uint64(5), 7) * np.uint64(9)
+    t = s1 << np.uint64(17)
+    s2 ^= s0
+    s3 ^= s1
+    s1 ^= s2
+    s0 ^= s3
+    s2 ^= t
+    s3 = _rotl(s3, 45)
+    st[0] = s0
+    st[1] = s1
+    st[2] = s2
+    st[3] = s3
+    return result
+
+
+@njit(cache=True, inline="always")
+def _rand(st):
+    """Uniform in [0, 1) with 53 random bits."""
+    return np.float64(_next_u64(st) >> np.uint64(11)) * (1.0 / 9007199254740992.0)
+
+
+@njit(cache=True, inline="always")
+def _randint(st, n):
+    k = np.int64(_rand(st) * n)
+    return k if k < n else n - 1
+
+
+# ---------------------------------------------------------------------------------------------
+# Beliefs and labels on supports.
+
+@njit(cache=True)
+def _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, touched):
+    """Accumulate ``Σ_s w(s) T(s, a, ·)`` into the zeroed ``acc``; returns how many states were
+    touched (listed once each in ``touched``; callers zero ``acc`` there again).
+
+    Only positive terms are added, so ``acc[j] == 0`` means "not touched yet": no marker array."""
+    nt = 0
+    for k in range(blen):
+        s = bidx[boff + k]
+        p = bp[boff + k]
+        for e in range(T_ptr[a, s], T_ptr[a, s + 1]):
+            w = p * T_p[e]
+            if w > 0.0:
+                j = T_idx[e]
+                if acc[j] == 0.0:
+                    touched[nt] = j
+                    nt += 1
+                acc[j] += w
+    return nt
+
+
+@njit(cache=True)
+def _run_programs(prog_op, prog_arg, prop_start, truth, stack):
+    """The letter from atom truths, by running every proposition's postfix program."""
+    m = 0
+    for pi in range(prop_start.shape[0] - 1):
+        sp = 0
+        for k in range(prop_start[pi], prop_start[pi + 1]):
+            op = prog_op[k]
+            arg = prog_arg[k]
+            if op == 0:
+                stack[sp] = truth[arg]
+                sp += 1
+            elif op == 1:
+                stack[sp] = arg != 0
+                sp += 1
+            elif op == 2:
+                stack[sp - 1] = not stack[sp - 1]
+            else:
+                nt = 0   # true operands among the top ``arg``
+                for t in range(sp - arg, sp):
+                    if stack[t]:
+                        nt += 1
+                sp -= arg
+                stack[sp] = (nt == arg) if op == 3 else (nt > 0)
+                sp += 1
+        if stack[0]:
+            m |= 1 << pi
+    return m
+
+
+@njit(cache=True, inline="always")
+def _finish_letter(tot, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg, prop_start,
+                   prop_atom, simple, eps, val, cnt, truth, stack):
+    """Atom truths from the accumulated (unnormalized, total ``tot``) atom values, then the
+    letter: directly when every proposition is a bare atom, else by the postfix programs."""
+    na = atom_kind.shape[0]
+    for i in range(na):
+        kd = atom_kind[i]
+        v = val[i] / tot
+        if kd != 0:
+            if cnt[i] < atom_size[i]:
+                # A state of the index set outside the support has probability 0.
+                v = max(v, 0.0) if kd == 1 else 0.0
+            elif cnt[i] == 0:
+                v = 0.0
+        truth[i] = _holds(atom_op[i], v, atom_c[i], eps)
+    if simple:
+        m = 0
+        for pi in range(prop_atom.shape[0]):
+            if truth[prop_atom[pi]]:
+                m |= 1 << pi
+        return m
+    return _run_programs(prog_op, prog_arg, prop_start, truth, stack)
+
+
+@njit(cache=True)
+def _post(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, Ot, acc, touched, didx, dp, doff,
+          inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg,
+          prop_start, prop_atom, simple, eps, val, cnt, truth, stack):
+    """The posterior after ``(a, o)`` of the weights at ``b[boff:boff+blen]`` and its letter.
+
+    Writes the *unnormalized* posterior weights at ``d[doff:]`` and returns ``(n, letter, tot)``
+    (support size, DFA letter, total weight); ``n == 0`` for an impossible observation. Beliefs
+    are scale-free for the update, so a rollout never normalizes: the labels divide by ``tot``
+    and the atoms are accumulated in the same pass as the observation likelihood. This is the
+    hot loop of the whole engine, hence one function with no calls in its loops."""
+    nt = 0
+    for k in range(blen):
+        s = bidx[boff + k]
+        p = bp[boff + k]
+        for e in range(T_ptr[a, s], T_ptr[a, s + 1]):
+            w = p * T_p[e]
+            if w > 0.0:
+                j = T_idx[e]
+                if acc[j] == 0.0:   # only positive terms are added: 0 means untouched
+                    touched[nt] = j
+                    nt += 1
+                acc[j] += w
+    na = atom_kind.shape[0]
+    for i in range(na):
+        cnt[i] = 0
+        kd = atom_kind[i]
+        val[i] = 0.0 if kd == 0 else (-1.0 if kd == 1 else np.inf)
+    tot = 0.0
+    n = 0
+    for k in range(nt):
+        j = touched[k]
+        v = acc[j] * Ot[a, o, j]
+        acc[j] = 0.0
+        if v > 0.0:
+            didx[doff + n] = j
+            dp[doff + n] = v
+            n += 1
+            tot += v
+            for e in range(inv_ptr[j], inv_ptr[j + 1]):
+                i = inv_atom[e]
+                kd = atom_kind[i]
+                if kd == 0:
+                    val[i] += inv_coef[e] * v
+                else:
+                    cnt[i] += 1
+                    if kd == 1:
+                        if v > val[i]:
+                            val[i] = v
+                    elif v < val[i]:
+                        val[i] = v
+    if n == 0:
+        return 0, 0, 0.0
+    m = _finish_letter(tot, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg, prop_start,
+                       prop_atom, simple, eps, val, cnt, truth, stack)
+    return n, m, tot
+
+
+@njit(cache=True)
+def _predict(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, touched, didx, dp):
+    """The predicted weights (after ``a``, before the observation) at ``d[0:]``; returns the
+    support size and the total weight."""
+    nt = _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, touched)
+    tot = 0.0
+    for k in range(nt):
+        j = touched[k]
+        didx[k] = j
+        dp[k] = acc[j]
+        tot += acc[j]
+        acc[j] = 0.0
+    return nt, tot
+
+
+@njit(cache=True, inline="always")
+def _holds(op, v, c, eps):
+    if op == 0:
+        return v > c + eps
+    if op == 1:
+        return v >= c - eps
+    if op == 2:
+        return v < c - eps
+    return v <= c + eps
+
+
+@njit(cache=True)
+def _letter(bidx, bp, boff, blen, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c,
+            atom_size, prog_op, prog_arg, prop_start, prop_atom, simple, eps, val, cnt, truth,
+            stack):
+    """The DFA letter of the weights at ``b[boff:boff+blen]`` (any scale): one pass."""
+    na = atom_kind.shape[0]
+    for i in range(na):
+        cnt[i] = 0
+        kd = atom_kind[i]
+        val[i] = 0.0 if kd == 0 else (-1.0 if kd == 1 else np.inf)
+    tot = 0.0
+    for k in range(blen):
+        j = bidx[boff + k]
+        v = bp[boff + k]
+        tot += v
+        for e in range(inv_ptr[j], inv_ptr[j + 1]):
+            i = inv_atom[e]
+            kd = atom_kind[i]
+            if kd == 0:
+                val[i] += inv_coef[e] * v
+            else:
+                cnt[i] += 1
+                if kd == 1:
+                    if v > val[i]:
+                        val[i] = v
+                elif v < val[i]:
+                    val[i] = v
+    if not tot > 0.0:
+        tot = 1.0
+    return _finish_letter(tot, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg,
+                          prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
+
+
+@njit(cache=True)
+def _allowed(bidx, boff, blen, avail, has_avail, ok):
+    """Mark the actions available in every support state; returns how many."""
+    A = ok.shape[0]
+    cntok = 0
+    for a in range(A):
+        good = True
+        if has_avail:
+            for k in range(blen):
+                if avail[a, bidx[boff + k]] == 0:
+                    good = False
+                    break
+        ok[a] = 1 if good else 0
+        if good:
+            cntok += 1
+    return cntok
+
+
+@njit(cache=True, inline="always")
+def _sample_T(s, a, T_ptr, T_idx, T_p, st):
+    u = _rand(st)
+    lo = T_ptr[a, s]
+    hi = T_ptr[a, s + 1]
+    for e in range(lo, hi):
+        u -= T_p[e]
+        if u < 0.0:
+            return T_idx[e]
+    return T_idx[hi - 1]   # u left over by rounding
+
+
+@njit(cache=True, inline="always")
+def _sample_O(a, s2, O, st):
+    u = _rand(st)
+    Z = O.shape[2]
+    last = 0
+    for o in range(Z):
+        p = O[a, s2, o]
+        if p > 0.0:
+            last = o
+            u -= p
+            if u < 0.0:
+                return o
+    return last
+
+
+# ---------------------------------------------------------------------------------------------
+# Rollouts.
+
+@njit(cache=True)
+def _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
+            inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, prog_op,
+            prog_arg, prop_start, prop_atom, simple, eps, delta, dist, acc, touched, val, cnt,
+            truth, stack,
+            cand, pidx, pp, st):
+    """The informed rollout choice: uniform over the allowed actions whose predicted belief
+    (after the action, before the observation) has a letter that takes the DFA closest to
+    acceptance (distance in the DFA graph; the trap is farthest)."""
+    A = ok.shape[0]
+    best = 1 << 30
+    nbest = 0
+    for a in range(A):
+        if has_avail and ok[a] == 0:
+            continue
+        n, _tot = _predict(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, touched, pidx, pp)
+        m = _letter(pidx, pp, 0, n, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c,
+                    atom_size, prog_op, prog_arg, prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
+        d = dist[delta[q, m]]
+        if d < best:
+            best = d
+            nbest = 0
+        if d == best:
+            cand[nbest] = a
+            nbest += 1
+    return cand[_randint(st, nbest)]
+
+
+@njit(cache=True)
+def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, model, lab, eps, dfa, scr, st):
+    """Return of a rollout from the belief at ``b[boff:boff+blen]`` (DFA state ``q``, hidden
+    state ``s``, ``depth`` actions from the root): 1 if acceptance comes within ``dmax``.
+
+    Policies: ``0`` uniform over the allowed actions; ``1`` the greedy choice of ``_greedy``
+    with probability ``1 - geps``, uniform otherwise. The tuples are unpacked once here so that
+    the loop passes plain arrays (passing tuples of arrays costs reference counting per call)."""
+    T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
+    inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg, \
+        prop_start, prop_atom, simple = lab
+    delta, accepting, trap, dist = dfa
+    acc, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp = scr
+    S = acc.shape[0]
+    A = ok.shape[0]
+    buf = 0
+    while depth < dmax:
+        nok = A
+        if has_avail:
+            nok = _allowed(bidx, boff, blen, avail, True, ok)
+            if nok == 0:
+                return 0.0
+        if policy == 1 and (geps <= 0.0 or _rand(st) >= geps):
+            a = _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
+                        inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
+                        prog_op, prog_arg, prop_start, prop_atom, simple, eps, delta, dist, acc,
+                        touched,
+                        val, cnt, truth, stack, cand, pidx, pp, st)
+        else:
+            a = _randint(st, nok)
+            if has_avail:
+                for b in range(A):
+                    if ok[b] == 1:
+                        if a == 0:
+                            a = b
+                            break
+                        a -= 1
+        s2 = _sample_T(s, a, T_ptr, T_idx, T_p, st)
+        o = _sample_O(a, s2, O, st)
+        doff = buf * S
+        n, m, tot = _post(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, Ot, acc, touched,
+                          rb_idx, rb_p, doff, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op,
+                          atom_c, atom_size, prog_op, prog_arg, prop_start, prop_atom, simple, eps, val, cnt, truth,
+                          stack)
+        if n == 0:
+            return 0.0
+        if tot < 1e-200:   # weights shrink by P(o) each step: rescale long before underflow
+            for k in range(n):
+                rb_p[doff + k] /= tot
+        q = delta[q, m]
+        if accepting[q]:
+            return 1.0
+        if q == trap:
+            return 0.0
+        bidx = rb_idx
+        bp = rb_p
+        boff = doff
+        blen = n
+        buf = 1 - buf
+        s = s2
+        depth += 1
+    return 0.0
+
+
+# ---------------------------------------------------------------------------------------------
+# The tree.
+
+@njit(cache=True)
+def _init_node(nid, q, status, o, A, tree):
+    node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
+        act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
+    node_q[nid] = q
+    node_status[nid] = status
+    node_N[nid] = 0
+    node_obs[nid] = o
+    node_sib[nid] = -1
+    for b in range(A):
+        act_N[nid * A + b] = 0
+        act_V[nid * A + b] = 0.0
+        act_child[nid * A + b] = -1
+        act_ok[nid * A + b] = 1
+
+
+@njit(cache=True)
+def _set_status(nid, model, dfa, scr, tree):
+    """Status of a node from its DFA state and the actions allowed in its belief."""
+    T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
+    delta, accepting, trap, dist = dfa
+    node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
+        act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
+    ok = scr[8]
+    A = ok.shape[0]
+    q = node_q[nid]
+    if accepting[q]:
+        node_status[nid] = ST_ACCEPT
+    elif q == trap:
+        node_status[nid] = ST_TRAP
+    elif node_blen[nid] == 0:
+        node_status[nid] = ST_STUCK
+    else:
+        node_status[nid] = ST_RUNNING
+        if has_avail:
+            nok = _allowed(pool_idx, node_boff[nid], node_blen[nid], avail, True, ok)
+            for b in range(A):
+                act_ok[nid * A + b] = ok[b]
+            if nok == 0:
+                node_status[nid] = ST_STUCK
+
+
+@njit(cache=True)
+def _new_root(q, n, model, dfa, scr, tree):
+    """Node 0 of an empty tree, whose belief the caller has written at the start of the pool."""
+    node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
+        act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
+    A = scr[8].shape[0]
+    _init_node(0, q, 0, -1, A, tree)
+    node_boff[0] = 0
+    node_blen[0] = n
+    ctr[0] = 1
+    ctr[1] = n
+    _set_status(0, model, dfa, scr, tree)
+
+
+@njit(cache=True)
+def _expand(parent, a, o, model, lab, eps, dfa, scr, tree):
+    """Add the child ``(parent, a, o)`` with its exact belief and DFA state; returns its id."""
+    T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
+    delta, accepting, trap, dist = dfa
+    acc, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp = scr
+    inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg, \
+        prop_start, prop_atom, simple = lab
+    node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
+        act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
+    A = ok.shape[0]
+    nid = ctr[0]
+    ctr[0] += 1
+    off = ctr[1]
+    n, m, tot = _post(pool_idx, pool_p, node_boff[parent], node_blen[parent], a, o,
+                      T_ptr, T_idx, T_p, Ot, acc, touched, pool_idx, pool_p, off,
+                      inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
+                      prog_op, prog_arg, prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
+    for k in range(n):   # tree beliefs are kept normalized: the root samples from them
+        pool_p[off + k] /= tot
+    ctr[1] += n
+    q = node_q[parent]
+    if n > 0:
+        q = delta[q, m]
+    _init_node(nid, q, 0, o, A, tree)
+    node_boff[nid] = off
+    node_blen[nid] = n
+    k = parent * A + a
+    node_sib[nid] = act_child[k]
+    act_child[k] = nid
+    _set_status(nid, model, dfa, scr, tree)
+    return nid
+
+
+@njit(cache=True)
+def _ucb(node, c, A, tree, st):
+    node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
+        act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
+    logn = math.log(max(node_N[node], 1))
+    best = -1.0
+    choice = -1
+    nties = 0
+    for a in range(A):
+        k = node * A + a
+        if act_ok[k] == 0:
+            continue
+        n = act_N[k]
+        if n == 0:
+            score = np.inf
+        else:
+            score = act_V[k] + c * math.sqrt(logn / n)
+        if choice < 0 or score > best:
+            best = score
+            choice = a
+            nties = 1
+        elif score == best:
+            nties += 1
+            if _randint(st, nties) == 0:   # uniform among ties, one pass
+                choice = a
+    return choice
+
+
+@njit(cache=True)
+def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path, cdf, st):
+    """Run up to ``n_sims`` simulations from node 0; returns how many ran.
+
+    Stops early, before a simulation, when the node arrays or the belief pool could overflow
+    during it; the caller grows them and calls again."""
+    T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
+    node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
+        act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
+    S = scr[0].shape[0]
+    A = scr[8].shape[0]
+    if node_status[0] != ST_RUNNING:
+        return 0
+    # Cumulative root belief, for s ~ B(root) by bisection.
+    off = node_boff[0]
+    nr = node_blen[0]
+    tot = 0.0
+    for k in range(nr):
+        tot += pool_p[off + k]
+        cdf[k] = tot
+    done = 0
+    for _ in range(n_sims):
+        if ctr[0] + 1 > node_q.shape[0] or ctr[1] + S > pool_idx.shape[0]:
+            break
+        u = _rand(st) * tot
+        lo = 0
+        hi = nr - 1
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if cdf[mid] > u:
+                hi = mid
+            else:
+                lo = mid + 1
+        s = pool_idx[off + lo]
+        node = 0
+        depth = 0
+        plen = 0
+        R = 0.0
+        while True:
+            if depth >= dmax:
+                break
+            a = _ucb(node, c, A, tree, st)
+            path[plen] = node * A + a
+            plen += 1
+            s2 = _sample_T(s, a, T_ptr, T_idx, T_p, st)
+            o = _sample_O(a, s2, O, st)
+            child = act_child[node * A + a]
+            while child >= 0 and node_obs[child] != o:
+                child = node_sib[child]
+            depth += 1
+            if child < 0:
+                child = _expand(node, a, o, model, lab, eps, dfa, scr, tree)
+                stc = node_status[child]
+                node_N[child] += 1
+                if stc == ST_ACCEPT:
+                    R = 1.0
+                elif stc == ST_RUNNING:
+                    R = _rollout(s2, pool_idx, pool_p, node_boff[child], node_blen[child],
+                                 node_q[child], depth, dmax, policy, geps, model, lab, eps, dfa,
+                                 scr, st)
+                break
+            stc = node_status[child]
+            if stc != ST_RUNNING:
+                node_N[child] += 1
+                if stc == ST_ACCEPT:
+                    R = 1.0
+                break
+            node = child
+            s = s2
+        for k in range(plen):
+            kk = path[k]
+            node_N[kk // A] += 1
+            act_N[kk] += 1
+            act_V[kk] += (R - act_V[kk]) / act_N[kk]
+        done += 1
+    return done
+
+
+@njit(cache=True)
+def _reroot(new_root, A, tree, out, queue):
+    """Copy the subtree under ``new_root`` into the empty tree ``out`` (node 0 = new root)."""
+    node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
+        act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
+    q2, st2, N2, boff2, blen2, obs2, sib2, aN2, aV2, ach2, aok2, pidx2, pp2, ctr2 = out
+    queue[0] = new_root
+    head = 0
+    tail = 1
+    used = 0
+    while head < tail:
+        u = queue[head]
+        nu = head
+        head += 1
+        q2[nu] = node_q[u]
+        st2[nu] = node_status[u]
+        N2[nu] = node_N[u]
+        obs2[nu] = node_obs[u]
+        if nu == 0:
+            sib2[nu] = -1
+        n = node_blen[u]
+        o0 = node_boff[u]
+        boff2[nu] = used
+        blen2[nu] = n
+        for k in range(n):
+            pidx2[used + k] = pool_idx[o0 + k]
+            pp2[used + k] = pool_p[o0 + k]
+        used += n
+        for b in range(A):
+            k = u * A + b
+            k2 = nu * A + b
+            aN2[k2] = act_N[k]
+            aV2[k2] = act_V[k]
+            aok2[k2] = act_ok[k]
+            v = act_child[k]
+            prev = -1
+            first = -1
+            while v >= 0:
+                nv = tail
+                queue[tail] = v
+                tail += 1
+                if prev < 0:
+                    first = nv
+                else:
+                    sib2[prev] = nv
+                sib2[nv] = -1
+                prev = nv
+                v = node_sib[v]
+            ach2[k2] = first
+    ctr2[0] = tail
+    ctr2[1] = used
+    return tail
+
+
+# ---------------------------------------------------------------------------------------------
+# Python side.
+
+def model_arrays(model: Model) -> tuple:
+    """The model as the tuple the compiled code reads: transitions flattened into one CSR."""
+    A, S = model.n_actions, model.n_states
+    offs = np.cumsum([0] + [len(x) for x in model.T_indices])
+    T_ptr = (np.asarray(model.T_indptr, dtype=np.int64) + offs[:-1, None]).astype(np.int64)
+    T_idx = np.concatenate([np.asarray(x, dtype=np.int32) for x in model.T_indices]) \
+        if A else np.zeros(0, np.int32)
+    T_p = np.concatenate([np.asarray(x, dtype=np.float64) for x in model.T_probs]) \
+        if A else np.zeros(0)
+    O = np.ascontiguousarray(model.O, dtype=np.float64)
+    Ot = np.ascontiguousarray(O.transpose(0, 2, 1))   # O[a, :, o] contiguous for updates
+    if model.available is None:
+        avail = np.ones((1, 1), dtype=np.uint8)
+        has = False
+    else:
+        avail = np.ascontiguousarray(np.asarray(model.available, dtype=np.uint8))
+        has = True
+    return (T_ptr, T_idx, T_p, O, Ot, avail, has)
+
+
+def labeling_arrays(cl: CompiledLabeling) -> tuple:
+    """The labeling as the tuple the compiled code reads; ``prop_atom[i]`` is the atom that
+    proposition ``i`` is when it is a bare atom (-1 otherwise), and ``simple`` says all are."""
+    P = cl.n_props
+    prop_atom = np.full(max(P, 1), -1, dtype=np.int32)[:P]
+    for i in range(P):
+        a, b = int(cl.prop_start[i]), int(cl.prop_start[i + 1])
+        if b - a == 1 and int(cl.prog_op[a]) == 0:
+            prop_atom[i] = cl.prog_arg[a]
+    simple = bool(P == 0 or (prop_atom >= 0).all())
+    return (cl.inv_ptr, cl.inv_atom, cl.inv_coef, cl.atom_kind, cl.atom_op, cl.atom_c,
+            cl.atom_size, cl.prog_op, cl.prog_arg, cl.prop_start, prop_atom, simple)
+
+
+def _scratch(S: int, A: int, cl: CompiledLabeling) -> tuple:
+    na = max(cl.n_atoms, 1)
+    return (np.zeros(S), np.zeros(S, np.int32),
+            np.zeros(2 * S, np.int32), np.zeros(2 * S), np.zeros(na), np.zeros(na, np.int64),
+            np.zeros(na, np.bool_), np.zeros(max(len(cl.prog_op), 1) + 1, np.bool_),
+            np.zeros(A, np.uint8), np.zeros(A, np.int32), np.zeros(S, np.int32), np.zeros(S))
+
+
+def _tree(nodes: int, pool: int, A: int) -> tuple:
+    return (np.zeros(nodes, np.int32), np.zeros(nodes, np.int8), np.zeros(nodes, np.int64),
+            np.zeros(nodes, np.int64), np.zeros(nodes, np.int32), np.zeros(nodes, np.int32),
+            np.zeros(nodes, np.int32), np.zeros(nodes * A, np.int64), np.zeros(nodes * A),
+            np.zeros(nodes * A, np.int32), np.zeros(nodes * A, np.uint8),
+            np.zeros(pool, np.int32), np.zeros(pool), np.zeros(2, np.int64))
+
+
+def _grow(tree: tuple, A: int, nodes: int, pool: int) -> tuple:
+    """A copy of ``tree`` with room for ``nodes`` nodes and ``pool`` belief entries."""
+    new = _tree(nodes, pool, A)
+    n_used, p_used = int(tree[13][0]), int(tree[13][1])
+    for i in range(7):
+        new[i][:n_used] = tree[i][:n_used]
+    for i in range(7, 11):
+        new[i][:n_used * A] = tree[i][:n_used * A]
+    new[11][:p_used] = tree[11][:p_used]
+    new[12][:p_used] = tree[12][:p_used]
+    new[13][:] = tree[13]
+    return new
+
+
+class MCTSEngine:
+    """The search tree and its settings for one product belief MDP.
+
+    ``reset(belief, q)`` starts a tree at a product state, ``search`` runs simulations and
+    returns ``argmax_a V̂(root, a)``, ``advance`` moves the root after a real step (keeping the
+    subtree when ``reuse`` is on)."""
+
+    def __init__(self, model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
+                 depth: int = 20, c: float = 1.0, rollout: str = "uniform", seed: int = 0,
+                 greedy_eps: float = 0.25, capacity: int = 4096) -> None:
+        if rollout not in ROLLOUTS:
+            raise ValueError(f"unknown rollout policy {rollout!r}; choose from {sorted(ROLLOUTS)}")
+        if depth < 1:
+            raise ValueError("depth (d_max) must be at least 1")
+        self.model = model
+        self.cl = labeling if isinstance(labeling, CompiledLabeling) \
+            else compile_labeling(labeling, model.n_states)
+        self.dfa = dfa
+        self.depth = int(depth)
+        self.c = float(c)
+        self.rollout = rollout
+        self.greedy_eps = float(greedy_eps)
+        self.A = model.n_actions
+        self.S = model.n_states
+        self._model = model_arrays(model)
+        self._lab = labeling_arrays(self.cl)
+        self._dfa = (np.ascontiguousarray(dfa.delta, dtype=np.int32),
+                     np.ascontiguousarray(dfa.accepting, dtype=np.bool_), int(dfa.trap),
+                     dfa_distance(dfa))
+        self._scr = _scratch(self.S, self.A, self.cl)
+        self._path = np.zeros(self.depth + 2, np.int64)
+        self._cdf = np.zeros(self.S)
+        self._rng = seed_state(seed)
+        self._cap_nodes = max(int(capacity), 16)
+        self._cap_pool = 2 * self.S + 16 * self._cap_nodes
+        self._tree = _tree(self._cap_nodes, self._cap_pool, self.A)
+        self.total_sims = 0
+        self.last_sims = 0
+
+    # -- the tree ----------------------------------------------------------------------------
+    def reset(self, belief: SparseBelief, q: int) -> None:
+        """A fresh tree whose root is the product state ``(belief, q)``."""
+        n = belief.support_size
+        if self._cap_pool < n + self.S:
+            self._cap_pool = 2 * (n + self.S)
+            self._tree = _tree(self._cap_nodes, self._cap_pool, self.A)
+        self._tree[11][:n] = belief.idx
+        self._tree[12][:n] = belief.p
+        _new_root(int(q), n, self._model, self._dfa, self._scr, self._tree)
+
+    def advance(self, a: int, o: int, belief: SparseBelief, q: int, reuse: bool) -> bool:
+        """Move the root to the real successor ``(belief, q)`` reached by ``(a, o)``.
+
+        With ``reuse`` the subtree under the matching child is kept (when it exists and its DFA
+        state agrees); otherwise, or when it does not, the tree starts afresh. Returns whether
+        the subtree was kept."""
+        if reuse:
+            child = self._find_child(0, a, o)
+            if child >= 0 and int(self._tree[0][child]) == int(q):
+                out = _tree(self._cap_nodes, self._cap_pool, self.A)
+                queue = np.zeros(int(self._tree[13][0]), np.int64)
+                _reroot(child, self.A, self._tree, out, queue)
+                self._tree = out
+                return True
+        self.reset(belief, q)
+        return False
+
+    def _find_child(self, node: int, a: int, o: int) -> int:
+        t = self._tree
+        v = int(t[9][node * self.A + a])
+        while v >= 0 and int(t[5][v]) != o:
+            v = int(t[6][v])
+        return v
+
+    # -- search ------------------------------------------------------------------------------
+    def search(self, sims: int | None = 2000, time_budget: float | None = None) -> int:
+        """Run ``sims`` simulations (or as many as fit in ``time_budget`` seconds) and return
+        the chosen root action. Bit-for-bit reproducible for a simulation count; a time budget
+        makes the count, hence the run, depend on the machine."""
+        if sims is None and time_budget is None:
+            raise ValueError("give a number of simulations or a time budget")
+        done = 0
+        t0 = time.perf_counter()
+        while True:
+            if time_budget is not None:
+                if time.perf_counter() - t0 >= time_budget:
+                    break
+                want = 256 if sims is None else min(256, sims - done)
+            else:
+                want = sims - done
+            if want <= 0:
+                break
+            ran = _search(want, self.depth, self.c, ROLLOUTS[self.rollout], self.greedy_eps,
+                          self._model, self._lab, self.cl.eps, self._dfa, self._scr, self._tree,
+                          self._path, self._cdf, self._rng)
+            done += ran
+            if ran < want:
+                if self.root_status != ST_RUNNING:
+                    break
+                self._make_room()
+        self.last_sims = done
+        self.total_sims += done
+        return self.best_action()
+
+    def _make_room(self) -> None:
+        n_used, p_used = int(self._tree[13][0]), int(self._tree[13][1])
+        nodes, pool = self._cap_nodes, self._cap_pool
+        if n_used + 1 > nodes:
+            nodes *= 2
+        if p_used + self.S > pool:
+            pool = max(2 * pool, p_used + 2 * self.S)
+        self._tree = _grow(self._tree, self.A, nodes, pool)
+        self._cap_nodes, self._cap_pool = nodes, pool
+
+    # -- results -----------------------------------------------------------------------------
+    @property
+    def root_status(self) -> int:
+        return int(self._tree[1][0])
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self._tree[13][0])
+
+    def action_counts(self) -> np.ndarray:
+        """``N(root, a)`` per action."""
+        return self._tree[7][:self.A].copy()
+
+    def action_values(self) -> np.ndarray:
+        """``V̂(root, a)`` per action (nan for actions never tried or not allowed)."""
+        n = self._tree[7][:self.A]
+        v = self._tree[8][:self.A].copy()
+        v[(n == 0) | (self._tree[10][:self.A] == 0)] = np.nan
+        return v
+
+    def best_action(self) -> int:
+        """``argmax_a V̂(root, a)`` over tried actions; ties go to more visits, then lower index.
+
+        Before any simulation: the first allowed action (-1 if none)."""
+        n = self._tree[7][:self.A]
+        v = self._tree[8][:self.A]
+        ok = self._tree[10][:self.A] == 1
+        best, key = -1, None
+        for a in range(self.A):
+            if not ok[a]:
+                continue
+            k = (1, float(v[a]), int(n[a])) if n[a] > 0 else (0, 0.0, 0)
+            if key is None or k > key:
+                best, key = a, k
+        return best
+
+    @property
+    def root_value(self) -> float:
+        """The estimate of the chosen action, ``max_a V̂(root, a)`` (0 before any search)."""
+        a = self.best_action()
+        if a < 0 or self._tree[7][a] == 0:
+            return 0.0
+        return float(self._tree[8][a])
+
+
+# ---------------------------------------------------------------------------------------------
+# Hooks for tests: the compiled belief update and labels on a SparseBelief.
+
+def compiled_update(model: Model, b: SparseBelief, a: int, o: int,
+                    arrays: tuple | None = None) -> SparseBelief | None:
+    """The engine's own posterior (None for an impossible observation)."""
+    T_ptr, T_idx, T_p, O, Ot, avail, has = arrays or model_arrays(model)
+    S = model.n_states
+    cl = compile_labeling(Labeling([], [], []), S)
+    scr = _scratch(S, 1, cl)
+    didx, dp = np.zeros(S, np.int32), np.zeros(S)
+    n, _m, tot = _post(b.idx.astype(np.int32), b.p, 0, b.support_size, a, o, T_ptr, T_idx, T_p,
+                       Ot, scr[0], scr[1], didx, dp, 0, *labeling_arrays(cl), cl.eps, scr[4],
+                       scr[5], scr[6], scr[7])
+    if n == 0:
+        return None
+    dp[:n] /= tot
+    order = np.argsort(didx[:n])
+    return SparseBelief(didx[:n][order].astype(np.int64), dp[:n][order].copy())
+
+
+def compiled_letter(cl: CompiledLabeling, b: SparseBelief) -> int:
+    """The engine's letter of ``b``."""
+    scr = _scratch(cl.n_states, 1, cl)
+    return int(_letter(b.idx.astype(np.int32), b.p, 0, b.support_size, *labeling_arrays(cl),
+                       cl.eps, scr[4], scr[5], scr[6], scr[7]))

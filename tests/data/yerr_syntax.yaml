@@ -1,0 +1,3 @@
+states: [a, b]
+actions: [go
+observations: [o]

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sciltl.compiler.diagnostics import SciltlError
+from sciltl.compiler.diagnostics import SciltlError, Span
 from sciltl.runtime.loaders import load_model
 from sciltl.runtime.loaders.cassandra import parse_cassandra
 from sciltl.runtime.loaders.yaml_model import dump_yaml, parse_yaml, write_yaml
@@ -424,3 +424,53 @@ def test_write_to_path_and_load(tmp_path):
     m = load_model(DATA / "tiny.yaml")
     write_yaml(m, tmp_path / "out.yml")
     assert_models_equal(m, load_model(tmp_path / "out.yml"))
+
+
+# -- validate_model directly --------------------------------------------------------------------
+def _two_state(**kw) -> Model:
+    base = dict(name="m", var_names=("state",), domains=(("x", "y"),),
+                values=np.array([[0], [1]], np.int32), actions=("a", "b"), observations=("o",),
+                T_indptr=np.array([[0, 1, 2], [0, 1, 2]], np.int64),
+                T_indices=[np.array([0, 1], np.int32), np.array([1, 0], np.int32)],
+                T_probs=[np.array([1.0, 1.0]), np.array([1.0, 1.0])],
+                O=np.ones((2, 2, 1)), init=np.array([0.5, 0.5]))
+    base.update(kw)
+    return Model(**base)
+
+
+def test_validate_unavailable_rows_and_problems():
+    validate_model(_two_state())
+    empty = dict(T_indptr=np.array([[0, 1, 2], [0, 1, 1]], np.int64),
+                 T_indices=[np.array([0, 1], np.int32), np.array([1], np.int32)],
+                 T_probs=[np.array([1.0, 1.0]), np.array([1.0])])
+    err = error_of(validate_model, _two_state(**empty))
+    assert "no transitions for action b in state y" in err.diagnostics[0].message
+    validate_model(_two_state(**empty, available=np.array([[True, True], [True, False]])))
+    err = error_of(validate_model, _two_state(init=np.array([np.nan, 1.0]), O=np.full((2, 2, 1), 0.5)))
+    msgs = " | ".join(d.message for d in err.diagnostics)
+    assert "initial probability of state x is nan" in msgs and msgs.count("O(") == 4
+    dup = dict(T_indptr=np.array([[0, 2, 3], [0, 1, 2]], np.int64),
+               T_indices=[np.array([0, 0, 1], np.int32), np.array([1, 0], np.int32)],
+               T_probs=[np.array([0.5, 0.5, 1.0]), np.array([1.0, 1.0])])
+    assert "twice" in str(error_of(validate_model, _two_state(**dup)))
+    spans = {("init", -1, -1): Span("f", 3, 4, 3, 9)}
+    err = error_of(validate_model, _two_state(init=np.array([0.5, 0.6])), spans)
+    assert where(err) == (3, 4)
+    with pytest.raises(ValueError):
+        validate_model(_two_state(init=np.ones(3)))
+
+
+def test_validate_caps_the_list():
+    S = 100
+    m = Model("m", ("state",), (tuple(range(S)),), np.arange(S, dtype=np.int32)[:, None], ("a",), ("o",),
+              np.zeros((1, S + 1), np.int64), [np.zeros(0, np.int32)], [np.zeros(0)],
+              np.ones((1, S, 1)), np.full(S, 1 / S))
+    err = error_of(validate_model, m)
+    assert len(err.diagnostics) == 21 and "80 more transition rows" in err.diagnostics[-1].message
+
+
+def test_doc_example_loads():
+    text = (Path(__file__).parent.parent / "docs" / "model-yaml.md").read_text()
+    blocks = re.findall(r"```yaml\n(.*?)```", text, re.S)
+    m = parse_yaml(blocks[0], "doc.yaml")
+    assert m.name == "corridor" and m.n_states == 6 and not m.available[1, 1]

@@ -61,6 +61,10 @@ def summary(prog) -> dict[str, Any]:
             "predicates": preds, "specs": specs}
 
 
+def _n(k: int, word: str) -> str:
+    return f"{k} {word}{'' if k == 1 else 's'}"
+
+
 def _print_summary(d: dict[str, Any]) -> None:
     m = d["model"]
     print(f"{d['file']}: ok")
@@ -70,8 +74,8 @@ def _print_summary(d: dict[str, Any]) -> None:
             groups[-1][0].append(v["name"])
         else:
             groups.append(([v["name"]], v["domain"]))
-    print(f"model {m['name']}: {m['states']} states, {len(m['actions'])} actions, "
-          f"{len(m['observations'])} observations")
+    print(f"model {m['name']}: {_n(m['states'], 'state')}, {_n(len(m['actions']), 'action')}, "
+          f"{_n(len(m['observations']), 'observation')}")
     print("  variables:    " + "; ".join(f"{', '.join(n)} : {dom}" for n, dom in groups))
     print("  actions:      " + ", ".join(m["actions"]))
     print("  observations: " + ", ".join(m["observations"]))

@@ -90,7 +90,7 @@ class Bounded(Expr):
 
 @dataclass(frozen=True)
 class Binary(Expr):
-    """``op`` is one of ``+ - * / // % & | -> <-> U R W`` (``and``/``or`` read as ``&``/``|``)."""
+    """``op`` is one of ``+ - * / % & | -> <-> U R W`` (``and``/``or`` read as ``&``/``|``)."""
 
     op: str
     left: Expr

@@ -20,7 +20,7 @@ from .predicates import BConst, BeliefPred, ExtAtom, LinAtom, band, bor
 
 MAX_EXPANSION = 200_000   # atoms a quantifier may expand to before we refuse
 MAX_CALL_DEPTH = 64
-BUILTINS = ("min", "max", "abs")
+BUILTINS = ("min", "max", "abs", "div")
 
 
 @dataclass
@@ -225,7 +225,7 @@ class Evaluator:
             else:
                 if np.any(np.asarray(y) == 0):
                     raise self.err(f"division by zero in `{op}`", e)
-                r = x / y if op == "/" else (x // y if op == "//" else x % y)
+                r = x / y if op == "/" else x % y
         if kind == "real" and not np.all(np.isfinite(r)):
             raise self.err("arithmetic overflow", e)
         return V(kind, r)
@@ -447,6 +447,12 @@ class Evaluator:
             args = [self.ev(x, sc) for x in e.args]
             for x, n in zip(args, e.args):
                 self.expect(x, ("int", "real"), n, f"an argument of `{e.fn}`")
+            if e.fn == "div":
+                if len(args) != 2 or any(a.kind != "int" for a in args):
+                    raise self.err("`div` takes two integers (it divides, rounding down)", e)
+                if np.any(np.asarray(args[1].data) == 0):
+                    raise self.err("division by zero in `div`", e)
+                return V("int", np.floor_divide(args[0].data, args[1].data))
             if e.fn == "abs":
                 if len(args) != 1:
                     raise self.err(f"`abs` takes 1 argument, not {len(args)}", e)

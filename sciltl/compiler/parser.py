@@ -22,7 +22,7 @@ _TOKEN_TEXT = {
     "SEMICOLON": "';'", "LBRACE": "'{'", "RBRACE": "'}'", "LPAR": "'('", "RPAR": "')'",
     "LSQB": "'['", "RSQB": "']'", "COMMA": "','", "COLON": "':'", "EQUAL": "'='",
     "NAME": "a name", "NUMBER": "a number", "STRING": "a string", "PRIMED": "a primed name (x')",
-    "CMPOP": "a comparison", "ADDOP": "'+' or '-'", "MULOP": "'*', '/', '//' or '%'",
+    "CMPOP": "a comparison", "ADDOP": "'+' or '-'", "MULOP": "'*', '/' or '%'",
     "TEMPORAL": "X, F or G", "UNTIL": "U, R or W", "NOT": "'!'", "AND": "'&'", "OR": "'|'",
     "QUANT": "'any' or 'all'", "TABLE": "T or O", "__ANON_0": "':='", "$END": "end of input",
 }

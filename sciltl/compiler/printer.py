@@ -10,7 +10,7 @@ from . import ast as A
 # Precedence levels, loosest first, as in grammar/sciltl.lark.
 _TOP, _IFF, _IMP, _OR, _AND, _UNTIL, _UNARY, _CMP, _ADD, _MUL, _NEG, _ATOM = range(12)
 _BIN = {"<->": _IFF, "->": _IMP, "|": _OR, "&": _AND, "U": _UNTIL, "R": _UNTIL, "W": _UNTIL,
-        "+": _ADD, "-": _ADD, "*": _MUL, "/": _MUL, "//": _MUL, "%": _MUL}
+        "+": _ADD, "-": _ADD, "*": _MUL, "/": _MUL, "%": _MUL}
 
 
 def expr(e: A.Node, ctx: int = _TOP) -> str:
@@ -84,7 +84,7 @@ def _choice(c) -> str:
                           for v, cond in c.items)
         return f"uniform [{items}]" + (f" where {expr(c.where)}" if c.where is not None else "")
     if isinstance(c, A.WeightedChoice):
-        return "{" + ", ".join(f"{expr(p)}: {expr(v)}" for p, v in c.entries) + "}"
+        return "{" + ", ".join(f"{expr(p, _IFF)}: {expr(v, _IFF)}" for p, v in c.entries) + "}"
     return expr(c)
 
 
@@ -117,7 +117,8 @@ def _item(it: A.Node, ind: str) -> list[str]:
     if isinstance(it, A.InitUniform):
         return [f"{ind}init uniform" + (f" where {expr(it.where)}" if it.where else "") + ";"]
     if isinstance(it, A.InitWeights):
-        return [f"{ind}init {{" + ", ".join(f"{expr(k)}: {expr(p)}" for k, p in it.entries)
+        return [f"{ind}init {{" + ", ".join(f"{expr(k, _IFF)}: {expr(p, _IFF)}"
+                                            for k, p in it.entries)
                 + "}"]
     if isinstance(it, A.ActionDecl):
         req = f" requires {expr(it.requires)}" if it.requires is not None else ""

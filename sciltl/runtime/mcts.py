@@ -36,6 +36,10 @@ from .model import Model
 from .product import dfa_distance
 
 ROLLOUTS = {"uniform": 0, "greedy": 1}
+# sqrt(log N) and 1/sqrt(n) for small counts, looked up by UCB1 (index 0 unused: max(N, 1)).
+_NTAB = 1 << 14
+_SQLOG = np.sqrt(np.log(np.maximum(np.arange(_NTAB), 1).astype(np.float64)))
+_RSQ = 1.0 / np.sqrt(np.maximum(np.arange(_NTAB), 1).astype(np.float64))
 ST_RUNNING, ST_ACCEPT, ST_TRAP, ST_STUCK = 0, 1, 2, 3
 _MASK64 = (1 << 64) - 1
 
@@ -98,24 +102,75 @@ def _randint(st, n):
 # Beliefs and labels on supports.
 
 @njit(cache=True)
-def _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, touched):
-    """Accumulate ``Σ_s w(s) T(s, a, ·)`` into the zeroed ``acc``; returns how many states were
-    touched (listed once each in ``touched``; callers zero ``acc`` there again).
+def _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched):
+    """Accumulate ``Σ_s b(s) T(s, a, ·)`` into ``acc``; returns how many states were touched.
 
-    Only positive terms are added, so ``acc[j] == 0`` means "not touched yet": no marker array."""
+    ``inset`` marks touched states so each appears once in ``touched``; callers reset both."""
     nt = 0
     for k in range(blen):
         s = bidx[boff + k]
         p = bp[boff + k]
         for e in range(T_ptr[a, s], T_ptr[a, s + 1]):
-            w = p * T_p[e]
-            if w > 0.0:
-                j = T_idx[e]
-                if acc[j] == 0.0:
-                    touched[nt] = j
-                    nt += 1
-                acc[j] += w
+            j = T_idx[e]
+            if inset[j] == 0:
+                inset[j] = 1
+                touched[nt] = j
+                nt += 1
+            acc[j] += p * T_p[e]
     return nt
+
+
+@njit(cache=True)
+def _bupdate(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, Ot,
+             acc, inset, touched, didx, dp, doff):
+    """Exact posterior of the belief at ``b[boff:boff+blen]`` after ``(a, o)``, written at
+    ``d[doff:]``; returns its support size, 0 when ``o`` has probability 0."""
+    nt = _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched)
+    tot = 0.0
+    n = 0
+    for k in range(nt):
+        j = touched[k]
+        v = acc[j] * Ot[a, o, j]
+        acc[j] = 0.0
+        inset[j] = 0
+        if v > 0.0:
+            didx[doff + n] = j
+            dp[doff + n] = v
+            n += 1
+            tot += v
+    if not tot > 0.0:
+        return 0
+    for k in range(n):
+        dp[doff + k] = dp[doff + k] / tot
+    return n
+
+
+@njit(cache=True)
+def _predict(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched, didx, dp):
+    """The predicted belief (before the observation) at ``d[0:]``; returns its size."""
+    nt = _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched)
+    n = 0
+    for k in range(nt):
+        j = touched[k]
+        v = acc[j]
+        acc[j] = 0.0
+        inset[j] = 0
+        if v > 0.0:
+            didx[n] = j
+            dp[n] = v
+            n += 1
+    return n
+
+
+@njit(cache=True, inline="always")
+def _holds(op, v, c, eps):
+    if op == 0:
+        return v > c + eps
+    if op == 1:
+        return v >= c - eps
+    if op == 2:
+        return v < c - eps
+    return v <= c + eps
 
 
 @njit(cache=True)
@@ -148,15 +203,59 @@ def _run_programs(prog_op, prog_arg, prop_start, truth, stack):
     return m
 
 
-@njit(cache=True, inline="always")
-def _finish_letter(tot, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg, prop_start,
-                   prop_atom, simple, eps, val, cnt, truth, stack):
-    """Atom truths from the accumulated (unnormalized, total ``tot``) atom values, then the
-    letter: directly when every proposition is a bare atom, else by the postfix programs."""
+@njit(cache=True)
+def _letter(bidx, bp, boff, blen, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c,
+            atom_size, atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps,
+            val, cnt, truth, stack):
+    """The DFA letter of the belief at ``b[boff:boff+blen]``.
+
+    Extreme atoms over every state (``‖b‖∞`` and the like, ``atom_all``) take one tight max/min
+    over the support; the others go through the inverted index (which leaves those out), so a
+    support state costs only the atoms that really single it out."""
     na = atom_kind.shape[0]
+    gmax = -1.0
+    gmin = 2.0
+    if any_all:
+        for k in range(blen):
+            p = bp[boff + k]
+            gmax = max(gmax, p)
+            gmin = min(gmin, p)
     for i in range(na):
+        k = atom_kind[i]
+        if atom_all[i]:
+            cnt[i] = blen
+            val[i] = gmax if k == 1 else gmin
+        else:
+            cnt[i] = 0
+            if k == 0:
+                val[i] = 0.0
+            elif k == 1:
+                val[i] = -1.0    # below every probability
+            else:
+                val[i] = 2.0     # above every probability
+    for k in range(blen):
+        s = bidx[boff + k]
+        e0 = inv_ptr[s]
+        e1 = inv_ptr[s + 1]
+        if e0 == e1:
+            continue
+        p = bp[boff + k]
+        for e in range(e0, e1):
+            i = inv_atom[e]
+            kd = atom_kind[i]
+            if kd == 0:
+                val[i] += inv_coef[e] * p
+            elif kd == 1:
+                cnt[i] += 1
+                if p > val[i]:
+                    val[i] = p
+            else:
+                cnt[i] += 1
+                if p < val[i]:
+                    val[i] = p
+    for i in range(na):
+        v = val[i]
         kd = atom_kind[i]
-        v = val[i] / tot
         if kd != 0:
             if cnt[i] < atom_size[i]:
                 # A state of the index set outside the support has probability 0.
@@ -171,123 +270,6 @@ def _finish_letter(tot, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg
                 m |= 1 << pi
         return m
     return _run_programs(prog_op, prog_arg, prop_start, truth, stack)
-
-
-@njit(cache=True)
-def _post(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, Ot, acc, touched, didx, dp, doff,
-          inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg,
-          prop_start, prop_atom, simple, eps, val, cnt, truth, stack):
-    """The posterior after ``(a, o)`` of the weights at ``b[boff:boff+blen]`` and its letter.
-
-    Writes the *unnormalized* posterior weights at ``d[doff:]`` and returns ``(n, letter, tot)``
-    (support size, DFA letter, total weight); ``n == 0`` for an impossible observation. Beliefs
-    are scale-free for the update, so a rollout never normalizes: the labels divide by ``tot``
-    and the atoms are accumulated in the same pass as the observation likelihood. This is the
-    hot loop of the whole engine, hence one function with no calls in its loops."""
-    nt = 0
-    for k in range(blen):
-        s = bidx[boff + k]
-        p = bp[boff + k]
-        for e in range(T_ptr[a, s], T_ptr[a, s + 1]):
-            w = p * T_p[e]
-            if w > 0.0:
-                j = T_idx[e]
-                if acc[j] == 0.0:   # only positive terms are added: 0 means untouched
-                    touched[nt] = j
-                    nt += 1
-                acc[j] += w
-    na = atom_kind.shape[0]
-    for i in range(na):
-        cnt[i] = 0
-        kd = atom_kind[i]
-        val[i] = 0.0 if kd == 0 else (-1.0 if kd == 1 else np.inf)
-    tot = 0.0
-    n = 0
-    for k in range(nt):
-        j = touched[k]
-        v = acc[j] * Ot[a, o, j]
-        acc[j] = 0.0
-        if v > 0.0:
-            didx[doff + n] = j
-            dp[doff + n] = v
-            n += 1
-            tot += v
-            for e in range(inv_ptr[j], inv_ptr[j + 1]):
-                i = inv_atom[e]
-                kd = atom_kind[i]
-                if kd == 0:
-                    val[i] += inv_coef[e] * v
-                else:
-                    cnt[i] += 1
-                    if kd == 1:
-                        if v > val[i]:
-                            val[i] = v
-                    elif v < val[i]:
-                        val[i] = v
-    if n == 0:
-        return 0, 0, 0.0
-    m = _finish_letter(tot, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg, prop_start,
-                       prop_atom, simple, eps, val, cnt, truth, stack)
-    return n, m, tot
-
-
-@njit(cache=True)
-def _predict(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, touched, didx, dp):
-    """The predicted weights (after ``a``, before the observation) at ``d[0:]``; returns the
-    support size and the total weight."""
-    nt = _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, touched)
-    tot = 0.0
-    for k in range(nt):
-        j = touched[k]
-        didx[k] = j
-        dp[k] = acc[j]
-        tot += acc[j]
-        acc[j] = 0.0
-    return nt, tot
-
-
-@njit(cache=True, inline="always")
-def _holds(op, v, c, eps):
-    if op == 0:
-        return v > c + eps
-    if op == 1:
-        return v >= c - eps
-    if op == 2:
-        return v < c - eps
-    return v <= c + eps
-
-
-@njit(cache=True)
-def _letter(bidx, bp, boff, blen, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c,
-            atom_size, prog_op, prog_arg, prop_start, prop_atom, simple, eps, val, cnt, truth,
-            stack):
-    """The DFA letter of the weights at ``b[boff:boff+blen]`` (any scale): one pass."""
-    na = atom_kind.shape[0]
-    for i in range(na):
-        cnt[i] = 0
-        kd = atom_kind[i]
-        val[i] = 0.0 if kd == 0 else (-1.0 if kd == 1 else np.inf)
-    tot = 0.0
-    for k in range(blen):
-        j = bidx[boff + k]
-        v = bp[boff + k]
-        tot += v
-        for e in range(inv_ptr[j], inv_ptr[j + 1]):
-            i = inv_atom[e]
-            kd = atom_kind[i]
-            if kd == 0:
-                val[i] += inv_coef[e] * v
-            else:
-                cnt[i] += 1
-                if kd == 1:
-                    if v > val[i]:
-                        val[i] = v
-                elif v < val[i]:
-                    val[i] = v
-    if not tot > 0.0:
-        tot = 1.0
-    return _finish_letter(tot, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg,
-                          prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
 
 
 @njit(cache=True)
@@ -340,9 +322,8 @@ def _sample_O(a, s2, O, st):
 
 @njit(cache=True)
 def _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
-            inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, prog_op,
-            prog_arg, prop_start, prop_atom, simple, eps, delta, dist, acc, touched, val, cnt,
-            truth, stack,
+            inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, prog_op,
+            prog_arg, prop_start, prop_atom, simple, eps, delta, dist, acc, inset, touched, val, cnt, truth, stack,
             cand, pidx, pp, st):
     """The informed rollout choice: uniform over the allowed actions whose predicted belief
     (after the action, before the observation) has a letter that takes the DFA closest to
@@ -353,9 +334,9 @@ def _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
     for a in range(A):
         if has_avail and ok[a] == 0:
             continue
-        n, _tot = _predict(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, touched, pidx, pp)
+        n = _predict(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched, pidx, pp)
         m = _letter(pidx, pp, 0, n, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c,
-                    atom_size, prog_op, prog_arg, prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
+                    atom_size, atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
         d = dist[delta[q, m]]
         if d < best:
             best = d
@@ -367,18 +348,18 @@ def _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
 
 
 @njit(cache=True)
-def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, model, lab, eps, dfa, scr, st):
+def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps,
+             T_ptr, T_idx, T_p, O, Ot, avail, has_avail,
+             inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all,
+             any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps,
+             delta, accepting, trap, dist,
+             acc, inset, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp, st):
     """Return of a rollout from the belief at ``b[boff:boff+blen]`` (DFA state ``q``, hidden
     state ``s``, ``depth`` actions from the root): 1 if acceptance comes within ``dmax``.
 
     Policies: ``0`` uniform over the allowed actions; ``1`` the greedy choice of ``_greedy``
-    with probability ``1 - geps``, uniform otherwise. The tuples are unpacked once here so that
-    the loop passes plain arrays (passing tuples of arrays costs reference counting per call)."""
-    T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
-    inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg, \
-        prop_start, prop_atom, simple = lab
-    delta, accepting, trap, dist = dfa
-    acc, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp = scr
+    with probability ``1 - geps``, uniform otherwise. Everything is passed as plain arrays:
+    tuples of arrays cost reference counting at every call, which showed in profiles."""
     S = acc.shape[0]
     A = ok.shape[0]
     buf = 0
@@ -391,9 +372,9 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, model, lab, 
         if policy == 1 and (geps <= 0.0 or _rand(st) >= geps):
             a = _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
                         inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
-                        prog_op, prog_arg, prop_start, prop_atom, simple, eps, delta, dist, acc,
-                        touched,
-                        val, cnt, truth, stack, cand, pidx, pp, st)
+                        atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps,
+                        delta, dist, acc, inset, touched, val, cnt, truth, stack, cand, pidx, pp,
+                        st)
         else:
             a = _randint(st, nok)
             if has_avail:
@@ -406,15 +387,13 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, model, lab, 
         s2 = _sample_T(s, a, T_ptr, T_idx, T_p, st)
         o = _sample_O(a, s2, O, st)
         doff = buf * S
-        n, m, tot = _post(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, Ot, acc, touched,
-                          rb_idx, rb_p, doff, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op,
-                          atom_c, atom_size, prog_op, prog_arg, prop_start, prop_atom, simple, eps, val, cnt, truth,
-                          stack)
+        n = _bupdate(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, Ot,
+                     acc, inset, touched, rb_idx, rb_p, doff)
         if n == 0:
             return 0.0
-        if tot < 1e-200:   # weights shrink by P(o) each step: rescale long before underflow
-            for k in range(n):
-                rb_p[doff + k] /= tot
+        m = _letter(rb_idx, rb_p, doff, n, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op,
+                    atom_c, atom_size, atom_all, any_all, prog_op, prog_arg, prop_start,
+                    prop_atom, simple, eps, val, cnt, truth, stack)
         q = delta[q, m]
         if accepting[q]:
             return 1.0
@@ -434,134 +413,63 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, model, lab, 
 # The tree.
 
 @njit(cache=True)
-def _init_node(nid, q, status, o, A, tree):
-    node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
-        act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
-    node_q[nid] = q
-    node_status[nid] = status
-    node_N[nid] = 0
-    node_obs[nid] = o
-    node_sib[nid] = -1
-    for b in range(A):
-        act_N[nid * A + b] = 0
-        act_V[nid * A + b] = 0.0
-        act_child[nid * A + b] = -1
-        act_ok[nid * A + b] = 1
-
-
-@njit(cache=True)
-def _set_status(nid, model, dfa, scr, tree):
-    """Status of a node from its DFA state and the actions allowed in its belief."""
-    T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
-    delta, accepting, trap, dist = dfa
-    node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
-        act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
-    ok = scr[8]
-    A = ok.shape[0]
-    q = node_q[nid]
-    if accepting[q]:
-        node_status[nid] = ST_ACCEPT
-    elif q == trap:
-        node_status[nid] = ST_TRAP
-    elif node_blen[nid] == 0:
-        node_status[nid] = ST_STUCK
-    else:
-        node_status[nid] = ST_RUNNING
-        if has_avail:
-            nok = _allowed(pool_idx, node_boff[nid], node_blen[nid], avail, True, ok)
-            for b in range(A):
-                act_ok[nid * A + b] = ok[b]
-            if nok == 0:
-                node_status[nid] = ST_STUCK
-
-
-@njit(cache=True)
 def _new_root(q, n, model, dfa, scr, tree):
     """Node 0 of an empty tree, whose belief the caller has written at the start of the pool."""
-    node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
-        act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
-    A = scr[8].shape[0]
-    _init_node(0, q, 0, -1, A, tree)
-    node_boff[0] = 0
-    node_blen[0] = n
-    ctr[0] = 1
-    ctr[1] = n
-    _set_status(0, model, dfa, scr, tree)
-
-
-@njit(cache=True)
-def _expand(parent, a, o, model, lab, eps, dfa, scr, tree):
-    """Add the child ``(parent, a, o)`` with its exact belief and DFA state; returns its id."""
     T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
     delta, accepting, trap, dist = dfa
-    acc, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp = scr
-    inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, prog_op, prog_arg, \
-        prop_start, prop_atom, simple = lab
     node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
         act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
+    ok = scr[9]
     A = ok.shape[0]
-    nid = ctr[0]
-    ctr[0] += 1
-    off = ctr[1]
-    n, m, tot = _post(pool_idx, pool_p, node_boff[parent], node_blen[parent], a, o,
-                      T_ptr, T_idx, T_p, Ot, acc, touched, pool_idx, pool_p, off,
-                      inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
-                      prog_op, prog_arg, prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
-    for k in range(n):   # tree beliefs are kept normalized: the root samples from them
-        pool_p[off + k] /= tot
-    ctr[1] += n
-    q = node_q[parent]
-    if n > 0:
-        q = delta[q, m]
-    _init_node(nid, q, 0, o, A, tree)
-    node_boff[nid] = off
-    node_blen[nid] = n
-    k = parent * A + a
-    node_sib[nid] = act_child[k]
-    act_child[k] = nid
-    _set_status(nid, model, dfa, scr, tree)
-    return nid
+    node_q[0] = q
+    node_N[0] = 0
+    node_obs[0] = -1
+    node_sib[0] = -1
+    node_boff[0] = 0
+    node_blen[0] = n
+    for b in range(A):
+        act_N[b] = 0
+        act_V[b] = 0.0
+        act_child[b] = -1
+        act_ok[b] = 1
+    ctr[0] = 1
+    ctr[1] = n
+    node_status[0] = _status(q, n, accepting, trap)
+    if node_status[0] == ST_RUNNING and has_avail:
+        if _allowed(pool_idx, 0, n, avail, True, ok) == 0:
+            node_status[0] = ST_STUCK
+        for b in range(A):
+            act_ok[b] = ok[b]
+
+
+@njit(cache=True, inline="always")
+def _status(q, n, accepting, trap):
+    if accepting[q]:
+        return ST_ACCEPT
+    if q == trap:
+        return ST_TRAP
+    if n == 0:
+        return ST_STUCK
+    return ST_RUNNING
 
 
 @njit(cache=True)
-def _ucb(node, c, A, tree, st):
-    node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
-        act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
-    logn = math.log(max(node_N[node], 1))
-    best = -1.0
-    choice = -1
-    nties = 0
-    for a in range(A):
-        k = node * A + a
-        if act_ok[k] == 0:
-            continue
-        n = act_N[k]
-        if n == 0:
-            score = np.inf
-        else:
-            score = act_V[k] + c * math.sqrt(logn / n)
-        if choice < 0 or score > best:
-            best = score
-            choice = a
-            nties = 1
-        elif score == best:
-            nties += 1
-            if _randint(st, nties) == 0:   # uniform among ties, one pass
-                choice = a
-    return choice
-
-
-@njit(cache=True)
-def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path, cdf, st):
+def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path, cdf, sqlog,
+            rsq, st):
     """Run up to ``n_sims`` simulations from node 0; returns how many ran.
 
     Stops early, before a simulation, when the node arrays or the belief pool could overflow
-    during it; the caller grows them and calls again."""
+    during it; the caller grows them and calls again. The tuples are unpacked once, here."""
     T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
+    inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, \
+        prog_op, prog_arg, prop_start, prop_atom, simple = lab
+    delta, accepting, trap, dist = dfa
+    acc, inset, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp = scr
     node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
         act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
-    S = scr[0].shape[0]
-    A = scr[8].shape[0]
+    S = acc.shape[0]
+    A = ok.shape[0]
+    ntab = sqlog.shape[0]
     if node_status[0] != ST_RUNNING:
         return 0
     # Cumulative root belief, for s ~ B(root) by bisection.
@@ -589,37 +497,94 @@ def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path
         depth = 0
         plen = 0
         R = 0.0
-        while True:
-            if depth >= dmax:
-                break
-            a = _ucb(node, c, A, tree, st)
-            path[plen] = node * A + a
+        while depth < dmax:
+            # UCB1 over the allowed actions; untried ones score +inf; ties uniformly at random.
+            nn = node_N[node]
+            sl = sqlog[nn] if nn < ntab else math.sqrt(math.log(nn))
+            best = -1.0
+            a = -1
+            nties = 0
+            for b in range(A):
+                k = node * A + b
+                if act_ok[k] == 0:
+                    continue
+                nb = act_N[k]
+                if nb == 0:
+                    score = np.inf
+                else:
+                    # c·sqrt(log N / n) with both roots from tables: this loop runs at every
+                    # tree level of every simulation and sqrt/log dominated it
+                    score = act_V[k] + c * sl * (rsq[nb] if nb < ntab else 1.0 / math.sqrt(nb))
+                if a < 0 or score > best:
+                    best = score
+                    a = b
+                    nties = 1
+                elif score == best:
+                    nties += 1
+                    if _randint(st, nties) == 0:
+                        a = b
+            ka = node * A + a
+            path[plen] = ka
             plen += 1
             s2 = _sample_T(s, a, T_ptr, T_idx, T_p, st)
             o = _sample_O(a, s2, O, st)
-            child = act_child[node * A + a]
+            child = act_child[ka]
             while child >= 0 and node_obs[child] != o:
                 child = node_sib[child]
             depth += 1
-            if child < 0:
-                child = _expand(node, a, o, model, lab, eps, dfa, scr, tree)
+            if child >= 0:
                 stc = node_status[child]
-                node_N[child] += 1
-                if stc == ST_ACCEPT:
-                    R = 1.0
-                elif stc == ST_RUNNING:
-                    R = _rollout(s2, pool_idx, pool_p, node_boff[child], node_blen[child],
-                                 node_q[child], depth, dmax, policy, geps, model, lab, eps, dfa,
-                                 scr, st)
-                break
-            stc = node_status[child]
-            if stc != ST_RUNNING:
-                node_N[child] += 1
-                if stc == ST_ACCEPT:
-                    R = 1.0
-                break
-            node = child
-            s = s2
+                if stc != ST_RUNNING:
+                    node_N[child] += 1
+                    if stc == ST_ACCEPT:
+                        R = 1.0
+                    break
+                node = child
+                s = s2
+                continue
+            # Expand: the new node (node, a, o) with its exact belief and DFA state.
+            child = ctr[0]
+            ctr[0] += 1
+            boff = ctr[1]
+            n = _bupdate(pool_idx, pool_p, node_boff[node], node_blen[node], a, o,
+                         T_ptr, T_idx, T_p, Ot, acc, inset, touched, pool_idx, pool_p, boff)
+            ctr[1] += n
+            q = node_q[node]
+            if n > 0:
+                q = delta[q, _letter(pool_idx, pool_p, boff, n, inv_ptr, inv_atom, inv_coef,
+                                     atom_kind, atom_op, atom_c, atom_size, atom_all, any_all,
+                                     prog_op, prog_arg, prop_start, prop_atom, simple, eps,
+                                     val, cnt, truth, stack)]
+            node_q[child] = q
+            node_N[child] = 1
+            node_obs[child] = o
+            node_boff[child] = boff
+            node_blen[child] = n
+            node_sib[child] = act_child[ka]
+            act_child[ka] = child
+            for b in range(A):
+                act_N[child * A + b] = 0
+                act_V[child * A + b] = 0.0
+                act_child[child * A + b] = -1
+                act_ok[child * A + b] = 1
+            stc = _status(q, n, accepting, trap)
+            if stc == ST_RUNNING and has_avail:
+                if _allowed(pool_idx, boff, n, avail, True, ok) == 0:
+                    stc = ST_STUCK
+                for b in range(A):
+                    act_ok[child * A + b] = ok[b]
+            node_status[child] = stc
+            if stc == ST_ACCEPT:
+                R = 1.0
+            elif stc == ST_RUNNING:
+                R = _rollout(s2, pool_idx, pool_p, boff, n, q, depth, dmax, policy, geps,
+                             T_ptr, T_idx, T_p, O, Ot, avail, has_avail,
+                             inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
+                             atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple,
+                             eps, delta, accepting, trap, dist,
+                             acc, inset, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand,
+                             pidx, pp, st)
+            break
         for k in range(plen):
             kk = path[k]
             node_N[kk // A] += 1
@@ -707,22 +672,33 @@ def model_arrays(model: Model) -> tuple:
 
 
 def labeling_arrays(cl: CompiledLabeling) -> tuple:
-    """The labeling as the tuple the compiled code reads; ``prop_atom[i]`` is the atom that
-    proposition ``i`` is when it is a bare atom (-1 otherwise), and ``simple`` says all are."""
+    """The labeling as the tuple the compiled code reads.
+
+    Extreme atoms over all states are flagged (``atom_all``) and left out of the inverted
+    index; ``prop_atom[i]`` is the atom that proposition ``i`` is when it is a bare atom (-1
+    otherwise), and ``simple`` says that all are, so no program needs to run."""
+    S = cl.n_states
+    atom_all = (cl.atom_kind != 0) & (cl.atom_size == S)
+    keep = ~atom_all[cl.inv_atom] if cl.inv_atom.size else np.zeros(0, np.bool_)
+    state_of = np.repeat(np.arange(S), np.diff(cl.inv_ptr))
+    inv_ptr = np.zeros(S + 1, np.int64)
+    np.cumsum(np.bincount(state_of[keep], minlength=S), out=inv_ptr[1:])
     P = cl.n_props
-    prop_atom = np.full(max(P, 1), -1, dtype=np.int32)[:P]
+    prop_atom = np.full(P, -1, dtype=np.int32)
     for i in range(P):
         a, b = int(cl.prop_start[i]), int(cl.prop_start[i + 1])
         if b - a == 1 and int(cl.prog_op[a]) == 0:
             prop_atom[i] = cl.prog_arg[a]
-    simple = bool(P == 0 or (prop_atom >= 0).all())
-    return (cl.inv_ptr, cl.inv_atom, cl.inv_coef, cl.atom_kind, cl.atom_op, cl.atom_c,
-            cl.atom_size, cl.prog_op, cl.prog_arg, cl.prop_start, prop_atom, simple)
+    simple = bool((prop_atom >= 0).all())
+    return (inv_ptr, np.ascontiguousarray(cl.inv_atom[keep]),
+            np.ascontiguousarray(cl.inv_coef[keep]), cl.atom_kind, cl.atom_op, cl.atom_c,
+            cl.atom_size, atom_all, bool(atom_all.any()), cl.prog_op, cl.prog_arg,
+            cl.prop_start, prop_atom, simple)
 
 
 def _scratch(S: int, A: int, cl: CompiledLabeling) -> tuple:
     na = max(cl.n_atoms, 1)
-    return (np.zeros(S), np.zeros(S, np.int32),
+    return (np.zeros(S), np.zeros(S, np.uint8), np.zeros(S, np.int32),
             np.zeros(2 * S, np.int32), np.zeros(2 * S), np.zeros(na), np.zeros(na, np.int64),
             np.zeros(na, np.bool_), np.zeros(max(len(cl.prog_op), 1) + 1, np.bool_),
             np.zeros(A, np.uint8), np.zeros(A, np.int32), np.zeros(S, np.int32), np.zeros(S))
@@ -844,7 +820,7 @@ class MCTSEngine:
                 break
             ran = _search(want, self.depth, self.c, ROLLOUTS[self.rollout], self.greedy_eps,
                           self._model, self._lab, self.cl.eps, self._dfa, self._scr, self._tree,
-                          self._path, self._cdf, self._rng)
+                          self._path, self._cdf, _SQLOG, _RSQ, self._rng)
             done += ran
             if ran < want:
                 if self.root_status != ST_RUNNING:
@@ -917,15 +893,12 @@ def compiled_update(model: Model, b: SparseBelief, a: int, o: int,
     """The engine's own posterior (None for an impossible observation)."""
     T_ptr, T_idx, T_p, O, Ot, avail, has = arrays or model_arrays(model)
     S = model.n_states
-    cl = compile_labeling(Labeling([], [], []), S)
-    scr = _scratch(S, 1, cl)
+    acc, inset, touched = np.zeros(S), np.zeros(S, np.uint8), np.zeros(S, np.int32)
     didx, dp = np.zeros(S, np.int32), np.zeros(S)
-    n, _m, tot = _post(b.idx.astype(np.int32), b.p, 0, b.support_size, a, o, T_ptr, T_idx, T_p,
-                       Ot, scr[0], scr[1], didx, dp, 0, *labeling_arrays(cl), cl.eps, scr[4],
-                       scr[5], scr[6], scr[7])
+    n = _bupdate(b.idx.astype(np.int32), b.p, 0, b.support_size, a, o, T_ptr, T_idx, T_p, Ot,
+                 acc, inset, touched, didx, dp, 0)
     if n == 0:
         return None
-    dp[:n] /= tot
     order = np.argsort(didx[:n])
     return SparseBelief(didx[:n][order].astype(np.int64), dp[:n][order].copy())
 
@@ -934,4 +907,4 @@ def compiled_letter(cl: CompiledLabeling, b: SparseBelief) -> int:
     """The engine's letter of ``b``."""
     scr = _scratch(cl.n_states, 1, cl)
     return int(_letter(b.idx.astype(np.int32), b.p, 0, b.support_size, *labeling_arrays(cl),
-                       cl.eps, scr[4], scr[5], scr[6], scr[7]))
+                       cl.eps, scr[5], scr[6], scr[7], scr[8]))

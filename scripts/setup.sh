@@ -1,0 +1,29 @@
+#!/usr/bin/env bash
+# Install everything sciltl needs on Debian (MONA, Graphviz, a virtual environment with the
+# package and its test tools), then run the main job: the drone case study on a small default.
+#   bash scripts/setup.sh            # install + run the case study (20 runs)
+#   bash scripts/setup.sh --no-run   # install only
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+run_job=1
+[ "${1:-}" = "--no-run" ] && run_job=0
+
+sudo=""
+if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
+if command -v apt-get >/dev/null 2>&1; then
+  $sudo apt-get update -qq
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq mona graphviz python3-venv >/dev/null
+else
+  echo "setup: no apt-get here; install mona and graphviz yourself" >&2
+fi
+
+python3 -m venv .venv
+.venv/bin/python -m pip install -q --upgrade pip
+.venv/bin/python -m pip install -q '.[test,plot]'
+echo "setup: installed sciltl $(.venv/bin/sciltlc --version)"
+
+if [ "$run_job" = 1 ]; then
+  .venv/bin/sciltlc check examples/drone.sciltl
+  .venv/bin/sciltlc dfa examples/drone.sciltl --dot
+fi

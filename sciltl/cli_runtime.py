@@ -1,10 +1,33 @@
-"""The runtime's commands (``synth``, ``run``, ``model export``); imported by ``sciltl.cli``.
+"""The runtime's commands (``synth``, ``run``, ``model export``); registered by ``sciltl.cli``.
 
 Heavy modules (numba) are imported inside the command functions, so that ``sciltlc check`` and
 ``sciltlc dfa`` start fast.
 """
 from __future__ import annotations
 
+import argparse
+import sys
+
+
+def cmd_model_export(args: argparse.Namespace, parse_sets) -> int:
+    from .compiler.check import check_file
+    from .runtime.loaders.yaml_model import write_yaml
+
+    prog = check_file(args.file, parse_sets(args.set), args.model)
+    if args.output in (None, "-"):
+        write_yaml(prog.model, sys.stdout)
+    else:
+        write_yaml(prog.model, args.output)
+        print(f"wrote {args.output}: {prog.model.n_states} states, {prog.model.n_actions} "
+              f"actions, {prog.model.n_obs} observations", file=sys.stderr)
+    return 0
+
 
 def register(sub, add_common, parse_sets) -> None:
     """Add the runtime's subcommands to the ``sciltlc`` parser."""
+    p = sub.add_parser("model", help="work with a file's model (export it as YAML)")
+    msub = p.add_subparsers(dest="model_command", metavar="SUBCOMMAND", required=True)
+    e = msub.add_parser("export", help="write the model in the YAML schema (docs/model-yaml.md)")
+    add_common(e)
+    e.add_argument("-o", "--output", metavar="FILE", help="where to write (default: stdout)")
+    e.set_defaults(func=lambda a: cmd_model_export(a, parse_sets))

@@ -1,0 +1,46 @@
+"""Lower a spec's propositions to the runtime's label arrays (``sciltl.runtime.labels``).
+
+The abstraction maps each DFA proposition to a belief predicate; here each predicate becomes
+atoms over state indices and a boolean expression over those atoms. Atoms shared between
+propositions are evaluated once.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .abstraction import Abstraction
+from .predicates import BAnd, BConst, BOr, BTree, ExtAtom, LinAtom
+from ..runtime.labels import DEFAULT_EPS, ExtremeAtom, Labeling, LinearAtom, PropExpr
+
+
+def lower(ab: Abstraction, eps: float = DEFAULT_EPS) -> Labeling:
+    """The runtime labeling for an abstraction's propositions, in the DFA's order."""
+    atoms: list = []
+    index: dict = {}
+
+    def atom_id(a: LinAtom | ExtAtom) -> int:
+        if a in index:
+            return index[a]
+        if isinstance(a, LinAtom):
+            rt = LinearAtom(np.asarray(a.idx, dtype=np.int64), np.asarray(a.coef, dtype=np.float64),
+                            a.op, a.c)
+        else:
+            rt = ExtremeAtom(a.kind, np.asarray(a.idx, dtype=np.int64), a.op, a.c,
+                             n_atoms=len(a.idx))
+        index[a] = len(atoms)
+        atoms.append(rt)
+        return index[a]
+
+    def expr(t: BTree) -> PropExpr:
+        if isinstance(t, (LinAtom, ExtAtom)):
+            return ("atom", atom_id(t))
+        if isinstance(t, BConst):
+            return ("const", t.value)
+        if isinstance(t, BAnd):
+            return ("and", tuple(expr(x) for x in t.args))
+        if isinstance(t, BOr):
+            return ("or", tuple(expr(x) for x in t.args))
+        raise TypeError(f"not a belief predicate: {type(t).__name__}")
+
+    props = [expr(p.tree) for p in ab.preds]
+    return Labeling(atoms, props, list(ab.props), [p.text for p in ab.preds], eps)

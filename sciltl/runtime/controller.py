@@ -1,0 +1,140 @@
+"""The online controller: MCTS decisions on the product belief MDP, fed real observations.
+
+    ctl = Controller(model, labeling, dfa, sims=2000, depth=20, seed=0)
+    while not ctl.done:
+        a = ctl.act()                       # action index; ctl.model.actions[a] is its name
+        o = environment.step(a)             # an observation index or name
+        ctl.observe(a, o)                   # exact belief update, DFA step
+    ctl.status                              # 'accepted' or 'trap'
+
+The numba engine (``sciltl.runtime.mcts``) is imported on first use, so importing this module
+stays cheap for commands that never plan.
+"""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from ..compiler.diagnostics import SciltlError
+from ..compiler.dfa import DFA
+from .belief import SparseBelief, _action_index, _obs_index
+from .labeling_eval import CompiledLabeling, compile_labeling
+from .labels import Labeling
+from .model import Model
+from .product import RUNNING, ProductState, check_compatible, initial_state, step
+
+
+@dataclass
+class MCTSSettings:
+    """Search settings (SEMANTICS §8). ``time_budget`` (seconds per decision) replaces ``sims``
+    when set; runs are then no longer reproducible bit for bit."""
+
+    sims: int = 2000
+    depth: int = 20
+    c: float = 1.0
+    rollout: str = "uniform"        # 'uniform' | 'greedy'
+    reuse: bool = False
+    time_budget: float | None = None
+    greedy_eps: float = 0.25        # 'greedy' rollouts: chance of a uniform action instead
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+class Controller:
+    """Plans with MCTS from the current product state ``(b_t, q_t)`` and tracks it online."""
+
+    def __init__(self, model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
+                 sims: int = 2000, depth: int = 20, c: float = 1.0, rollout: str = "uniform",
+                 reuse: bool = False, seed: int = 0, time_budget: float | None = None,
+                 greedy_eps: float = 0.25) -> None:
+        from . import mcts   # numba: only when a controller is really made
+
+        self.model = model
+        self.cl = labeling if isinstance(labeling, CompiledLabeling) \
+            else compile_labeling(labeling, model.n_states)
+        self.dfa = dfa
+        check_compatible(model, self.cl, dfa)
+        self.settings = MCTSSettings(sims=sims, depth=depth, c=c, rollout=rollout, reuse=reuse,
+                                     time_budget=time_budget, greedy_eps=greedy_eps)
+        self.engine = mcts.MCTSEngine(model, self.cl, dfa, depth=depth, c=c, rollout=rollout,
+                                      seed=seed, greedy_eps=greedy_eps,
+                                      capacity=max(1024, 2 * sims + 16))
+        self._x: ProductState = initial_state(model, self.cl, dfa)
+        self.engine.reset(self._x.belief, self._x.q)
+        self.steps = 0
+        self.history: list[tuple[int, int]] = []
+        self._value = 0.0
+        self._searched = False
+
+    @classmethod
+    def from_settings(cls, model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
+                      settings: MCTSSettings, seed: int = 0) -> "Controller":
+        s = settings
+        return cls(model, labeling, dfa, sims=s.sims, depth=s.depth, c=s.c, rollout=s.rollout,
+                   reuse=s.reuse, seed=seed, time_budget=s.time_budget, greedy_eps=s.greedy_eps)
+
+    # -- state -----------------------------------------------------------------------------
+    @property
+    def belief(self) -> SparseBelief:
+        """The current exact belief ``b_t`` (on its support)."""
+        return self._x.belief
+
+    @property
+    def q(self) -> int:
+        """The current DFA state ``q_t`` (it has read ``L(b_0) … L(b_t)``)."""
+        return self._x.q
+
+    @property
+    def status(self) -> str:
+        """'running', 'accepted' (objective met) or 'trap' (objective violated)."""
+        return self._x.status
+
+    @property
+    def done(self) -> bool:
+        return self._x.status != RUNNING
+
+    @property
+    def value(self) -> float:
+        """The root estimate ``max_a V̂(h, a)`` of the last search (0 before any)."""
+        return self._value
+
+    def action_values(self) -> np.ndarray:
+        return self.engine.action_values()
+
+    def action_counts(self) -> np.ndarray:
+        return self.engine.action_counts()
+
+    # -- acting ----------------------------------------------------------------------------
+    def act(self) -> int:
+        """Search from the current product state; return the chosen action's index."""
+        if self.done:
+            raise SciltlError(f"the run has already stopped ({self.status}); no action to choose")
+        s = self.settings
+        a = self.engine.search(sims=None if s.time_budget is not None else s.sims,
+                               time_budget=s.time_budget)
+        if a < 0:
+            raise SciltlError("no action is available in every state the belief allows "
+                              "(the model marks them all unavailable somewhere in its support)")
+        self._value = self.engine.root_value
+        self._searched = True
+        return a
+
+    def act_name(self) -> str:
+        return self.model.actions[self.act()]
+
+    def observe(self, action: int | str, observation: int | str) -> str:
+        """Advance the belief and the DFA by a real ``(action, observation)``; returns the
+        status. An observation impossible under the model raises ``SciltlError`` naming it."""
+        if self.done:
+            raise SciltlError(f"the run has already stopped ({self.status}); "
+                              "no further observation can be taken")
+        a = _action_index(self.model, action)
+        o = _obs_index(self.model, observation)
+        self._x = step(self.model, self.cl, self.dfa, self._x, a, o)
+        self.steps += 1
+        self.history.append((a, o))
+        if not self.done:
+            self.engine.advance(a, o, self._x.belief, self._x.q, self.settings.reuse)
+        return self.status

@@ -130,3 +130,37 @@ def drone_labeling(N: int = 4, threshold: float = 0.9) -> Labeling:
 def drone(N: int = 4, target_stays: bool = False, view: str = "3x3"):
     """``(model, labeling, dfa)`` of the case study under one reading."""
     return drone_model(N, target_stays, view), drone_labeling(N), drone_dfa()
+
+
+def dense_model(T: np.ndarray, O: np.ndarray, init: np.ndarray, name: str = "m",
+                actions: tuple[str, ...] | None = None,
+                observations: tuple[str, ...] | None = None,
+                available: np.ndarray | None = None) -> Model:
+    """A one-variable Model from dense ``T[a, s, s']``, ``O[a, s', o]`` (zeros dropped), for
+    small hand-made and random test models."""
+    A, S, _ = T.shape
+    Z = O.shape[2]
+    T_indptr = np.zeros((A, S + 1), dtype=np.int64)
+    T_indices, T_probs = [], []
+    for a in range(A):
+        rows = [np.flatnonzero(T[a, s] > 0) for s in range(S)]
+        T_indptr[a, 1:] = np.cumsum([r.size for r in rows])
+        T_indices.append(np.concatenate(rows).astype(np.int32) if rows else np.zeros(0, np.int32))
+        T_probs.append(np.concatenate([T[a, s, r] for s, r in enumerate(rows)]).astype(np.float64))
+    return Model(name=name, var_names=("s",), domains=(tuple(f"s{i}" for i in range(S)),),
+                 values=np.arange(S, dtype=np.int32)[:, None],
+                 actions=actions or tuple(f"a{i}" for i in range(A)),
+                 observations=observations or tuple(f"o{i}" for i in range(Z)),
+                 T_indptr=T_indptr, T_indices=T_indices, T_probs=T_probs,
+                 O=np.ascontiguousarray(O, dtype=np.float64),
+                 init=np.asarray(init, dtype=np.float64), available=available)
+
+
+def tiger(accuracy: float = 0.85) -> Model:
+    """Tiger without the doors: states (left, right), one action 'listen' and an uninformative
+    'wait'; observations 'hear-left', 'hear-right'."""
+    T = np.stack([np.eye(2), np.eye(2)])
+    O = np.array([[[accuracy, 1 - accuracy], [1 - accuracy, accuracy]],
+                  [[0.5, 0.5], [0.5, 0.5]]])
+    return dense_model(T, O, np.array([0.5, 0.5]), "tiger", ("listen", "wait"),
+                       ("hear-left", "hear-right"))

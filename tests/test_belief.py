@@ -1,0 +1,253 @@
+"""Exact belief updates and belief labels: hand cases, dense references, the compiled engine."""
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+
+from drone_fixture import dense_model, drone, drone_dfa, tiger
+from sciltl.compiler.diagnostics import SciltlError
+from sciltl.compiler.ltl import And, Eventually, Not, Prop, Until
+from sciltl.compiler.semantics import eval_finite
+from sciltl.runtime import mcts
+from sciltl.runtime.belief import (SparseBelief, initial_belief, observation_probs, predict,
+                                   update, update_dense)
+from sciltl.runtime.labeling_eval import (atom_values, atom_values_dense, compile_labeling,
+                                          flatten_prop, letter, letter_dense, run_programs)
+from sciltl.runtime.labels import ExtremeAtom, Labeling, LinearAtom
+from sciltl.runtime.product import dfa_distance, initial_state, step
+
+
+# -- hand-computed cases ------------------------------------------------------------------------
+
+def test_tiger_listen_hear_left_gives_085():
+    m = tiger()
+    b = update(m, initial_belief(m), "listen", "hear-left")
+    assert b.to_dense(2) == pytest.approx([0.85, 0.15], abs=1e-15)
+    b2 = update(m, b, "listen", "hear-left")
+    assert b2.prob(0) == pytest.approx(0.85 ** 2 / (0.85 ** 2 + 0.15 ** 2), abs=1e-15)
+    b3 = update(m, b, "listen", "hear-right")
+    assert b3.to_dense(2) == pytest.approx([0.5, 0.5], abs=1e-15)
+    assert observation_probs(m, b, "listen") == pytest.approx([0.745, 0.255], abs=1e-15)
+
+
+def test_drone_first_step_by_hand():
+    """From (0,0), move E: the drone is at (1,0); the 12 non-corner targets move to a uniform
+    4-neighbour. P(None) and the posterior over the cells out of the 3×3 view are hand-checked."""
+    N = 4
+    m, lab, _ = drone(N)
+    b0 = initial_belief(m)
+    assert b0.support_size == 12
+    pred = predict(m, b0, m.actions.index("E"))
+    assert pred.p.sum() == pytest.approx(1.0)
+    # Target mass per cell after one move, computed straight from the grid.
+    cells = [(x, y) for x in range(N) for y in range(N)]
+    corners = {(0, 0), (0, 3), (3, 0), (3, 3)}
+    mass = {c: 0.0 for c in cells}
+    for (x, y) in cells:
+        if (x, y) in corners:
+            continue
+        nb = [(x + dx, y + dy) for dx, dy in ((0, 1), (0, -1), (1, 0), (-1, 0))
+              if 0 <= x + dx < N and 0 <= y + dy < N]
+        for c in nb:
+            mass[c] += 1 / 12 / len(nb)
+    in_view = {(x, y) for x in (0, 1, 2) for y in (0, 1)}   # 3×3 around (1,0), on the grid
+    p_none = sum(v for c, v in mass.items() if c not in in_view)
+    probs = observation_probs(m, b0, "E")
+    assert probs[4] == pytest.approx(p_none, abs=1e-12)
+    post = update(m, b0, "E", "None")
+    for (x, y), v in mass.items():
+        s = (1 * N + 0) * N * N + x * N + y
+        want = 0.0 if (x, y) in in_view else v / p_none
+        assert post.prob(s) == pytest.approx(want, abs=1e-12)
+
+
+def test_impossible_observation_is_named():
+    m = tiger(accuracy=1.0)
+    b = update(m, initial_belief(m), "listen", "hear-left")
+    with pytest.raises(SciltlError, match="hear-right"):
+        update(m, b, "listen", "hear-right")
+    with pytest.raises(SciltlError, match="hear-right"):
+        update_dense(m, b.to_dense(2), 0, 1)
+    with pytest.raises(SciltlError, match="unknown observation 'roar'"):
+        update(m, b, "listen", "roar")
+    assert mcts.compiled_update(m, b, 0, 1) is None
+
+
+def test_drone_model_rows_are_distributions():
+    for stays, view in itertools.product((False, True), ("3x3", "plus")):
+        m = drone(4, stays, view)[0]
+        for a in range(m.n_actions):
+            sums = np.add.reduceat(m.T_probs[a], m.T_indptr[a][:-1])
+            assert np.allclose(sums, 1.0)
+        assert np.allclose(m.O.sum(axis=2), 1.0)
+        assert m.init.sum() == pytest.approx(1.0)
+
+
+# -- the hand DFA of the paper objective ----------------------------------------------------------
+
+def test_hand_dfa_matches_ltlf_semantics():
+    loc, lan = Prop("located"), Prop("landed")
+    phi = And(And(Eventually(loc), Eventually(lan)), Until(Not(lan), loc))
+    d = drone_dfa()
+    names = ("located", "landed")
+    for n in range(1, 7):
+        for trace in itertools.product(range(4), repeat=n):
+            q = d.init
+            for m_ in trace:
+                q = d.delta[q, m_]
+            letters = [frozenset(names[i] for i in range(2) if m_ >> i & 1) for m_ in trace]
+            assert bool(d.accepting[q]) == eval_finite(phi, letters), trace
+    assert list(dfa_distance(d)) == [1, 1, 0, 5]   # q0 accepts at once on {located, landed}
+
+
+# -- random models against the dense reference -----------------------------------------------------
+
+@st.composite
+def models_and_beliefs(draw):
+    S = draw(st.integers(1, 9))
+    A = draw(st.integers(1, 3))
+    Z = draw(st.integers(1, 4))
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    T = rng.random((A, S, S)) * (rng.random((A, S, S)) < 0.4)
+    for a in range(A):
+        for s in range(S):
+            if T[a, s].sum() == 0:
+                T[a, s, rng.integers(S)] = 1.0
+    T /= T.sum(axis=2, keepdims=True)
+    O = rng.random((A, S, Z)) * (rng.random((A, S, Z)) < 0.6)
+    for a in range(A):
+        for s in range(S):
+            if O[a, s].sum() == 0:
+                O[a, s, rng.integers(Z)] = 1.0
+    O /= O.sum(axis=2, keepdims=True)
+    b = rng.random(S) * (rng.random(S) < 0.6)
+    if b.sum() == 0:
+        b[rng.integers(S)] = 1.0
+    b /= b.sum()
+    return dense_model(T, O, b), b
+
+
+@settings(max_examples=150, deadline=None)
+@given(models_and_beliefs())
+def test_sparse_and_compiled_updates_match_dense(mb):
+    m, b = mb
+    sb = SparseBelief.from_dense(b)
+    S = m.n_states
+    arrays = mcts.model_arrays(m)
+    for a in range(m.n_actions):
+        probs = observation_probs(m, sb, a)
+        assert probs.sum() == pytest.approx(1.0)
+        for o in range(m.n_obs):
+            comp = mcts.compiled_update(m, sb, a, o, arrays)
+            if probs[o] == 0.0:
+                with pytest.raises(SciltlError):
+                    update(m, sb, a, o)
+                assert comp is None
+                continue
+            ref = update_dense(m, b, a, o)
+            got = update(m, sb, a, o)
+            assert np.all(got.p > 0) and np.all(np.diff(got.idx) > 0)
+            assert np.allclose(got.to_dense(S), ref, atol=1e-12, rtol=0)
+            assert np.allclose(comp.to_dense(S), ref, atol=1e-12, rtol=0)
+            assert set(got.idx) == set(np.flatnonzero(ref > 0))
+
+
+OPS = (">", ">=", "<", "<=")
+
+
+@st.composite
+def labelings_and_beliefs(draw):
+    S = draw(st.integers(1, 10))
+    rng = np.random.default_rng(draw(st.integers(0, 2 ** 32 - 1)))
+    atoms = []
+    for _ in range(draw(st.integers(1, 5))):
+        idx = rng.choice(S, size=rng.integers(0, S + 1), replace=False).astype(np.int64)
+        if draw(st.booleans()):
+            atoms.append(LinearAtom(idx, rng.normal(size=idx.size).round(2),
+                                    OPS[rng.integers(4)], round(float(rng.normal()), 2)))
+        else:
+            if idx.size == 0:
+                idx = np.array([rng.integers(S)], dtype=np.int64)
+            atoms.append(ExtremeAtom(("max", "min")[rng.integers(2)], idx, OPS[rng.integers(4)],
+                                     float(rng.choice([0.0, 0.1, 0.3, 0.5, 0.9, 1.0]))))
+
+    def expr(depth):
+        r = rng.integers(6 if depth < 3 else 2)
+        if r == 0:
+            return ("const", bool(rng.integers(2)))
+        if r in (1, 2):
+            return ("atom", int(rng.integers(len(atoms))))
+        if r == 3:
+            return ("not", expr(depth + 1))
+        kids = tuple(expr(depth + 1) for _ in range(rng.integers(0, 4)))
+        return ("and" if r == 4 else "or", kids)
+
+    props = [expr(0) for _ in range(draw(st.integers(1, 3)))]
+    b = rng.random(S) * (rng.random(S) < 0.5)
+    if b.sum() == 0:
+        b[rng.integers(S)] = 1.0
+    b /= b.sum()
+    if draw(st.booleans()):    # sometimes a point mass: values exactly at 0 and 1
+        b = np.zeros(S)
+        b[rng.integers(S)] = 1.0
+    return Labeling(atoms, props, [f"p{i}" for i in range(len(props))]), b
+
+
+@settings(max_examples=200, deadline=None)
+@given(labelings_and_beliefs())
+def test_labels_match_dense_reference(lb):
+    lab, b = lb
+    S = b.size
+    cl = compile_labeling(lab, S)
+    sb = SparseBelief.from_dense(b)
+    assert np.allclose(atom_values(cl, sb), atom_values_dense(lab, b), atol=1e-12)
+    ref = letter_dense(lab, b)
+    assert letter(cl, sb) == ref
+    assert mcts.compiled_letter(cl, sb) == ref
+
+
+def test_extreme_atoms_see_the_zeros_outside_the_support():
+    S = 4
+    b = np.array([0.6, 0.4, 0.0, 0.0])
+    sb = SparseBelief.from_dense(b)
+    atoms = [ExtremeAtom("min", np.array([0, 2]), ">", 0.1),     # b[2] = 0: false
+             ExtremeAtom("min", np.array([0, 1]), ">", 0.1),     # true
+             ExtremeAtom("max", np.array([2, 3]), "<", 0.1),     # both 0: true
+             ExtremeAtom("max", np.arange(S), ">", 0.5),         # ‖b‖∞ = 0.6: true
+             ExtremeAtom("max", np.arange(S), "<", 0.5)]         # false
+    lab = Labeling(atoms, [("atom", i) for i in range(5)], [f"p{i}" for i in range(5)])
+    cl = compile_labeling(lab, S)
+    want = 0b01110
+    assert letter(cl, sb) == want == letter_dense(lab, b) == mcts.compiled_letter(cl, sb)
+
+
+def test_tolerance_rule_for_landed():
+    """``P(drone == (3,3)) >= 1`` holds when rounding leaves the mass a hair below 1."""
+    lab = Labeling([LinearAtom(np.array([0, 1]), np.ones(2), ">=", 1.0),
+                    LinearAtom(np.array([0, 1]), np.ones(2), ">", 1.0)],
+                   [("atom", 0), ("atom", 1)], ["landed", "strict"])
+    b = np.array([0.5, 0.5 - 1e-12, 1e-12])
+    cl = compile_labeling(lab, 3)
+    sb = SparseBelief.from_dense(b)
+    assert letter(cl, sb) == 0b01 == mcts.compiled_letter(cl, sb)
+
+
+def test_flatten_prop_postfix():
+    e = ("or", (("atom", 0), ("not", ("atom", 1)), ("and", ())))
+    ops, args = flatten_prop(e)
+    assert ops == [0, 0, 2, 1, 4] and args == [0, 1, 0, 1, 3]
+    lab = Labeling([LinearAtom(np.array([0]), np.ones(1), ">", 2.0)] * 2, [e], ["p"])
+    cl = compile_labeling(lab, 1)
+    assert run_programs(cl, np.array([False, True])).tolist() == [True]
+
+
+def test_product_initial_and_step_on_drone():
+    m, lab, d = drone(4)
+    cl = compile_labeling(lab, m.n_states)
+    x = initial_state(m, cl, d)
+    assert (x.q, x.status, x.letter) == (0, "running", 0)
+    y = step(m, cl, d, x, "E", "None")
+    assert y.status == "running" and y.belief.support_size < 12

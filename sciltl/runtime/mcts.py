@@ -595,6 +595,26 @@ def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path
 
 
 @njit(cache=True)
+def _rollouts(n, s, bidx, bp, blen, q, dmax, policy, geps, model, lab, eps, dfa, scr, st):
+    """Sum of the returns of ``n`` rollouts from one belief (a hook for tests and tuning)."""
+    T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
+    inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, \
+        prog_op, prog_arg, prop_start, prop_atom, simple = lab
+    delta, accepting, trap, dist = dfa
+    acc, inset, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp = scr
+    tot = 0.0
+    for _ in range(n):
+        tot += _rollout(s, bidx, bp, 0, blen, q, 0, dmax, policy, geps,
+                        T_ptr, T_idx, T_p, O, Ot, avail, has_avail,
+                        inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
+                        atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple,
+                        eps, delta, accepting, trap, dist,
+                        acc, inset, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand,
+                        pidx, pp, st)
+    return tot
+
+
+@njit(cache=True)
 def _reroot(new_root, A, tree, out, queue):
     """Copy the subtree under ``new_root`` into the empty tree ``out`` (node 0 = new root)."""
     node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
@@ -839,6 +859,16 @@ class MCTSEngine:
             pool = max(2 * pool, p_used + 2 * self.S)
         self._tree = _grow(self._tree, self.A, nodes, pool)
         self._cap_nodes, self._cap_pool = nodes, pool
+
+    def rollout_mean(self, belief: SparseBelief, q: int, state: int, steps: int,
+                     n: int = 1000) -> float:
+        """Mean return of ``n`` rollouts of at most ``steps`` actions from ``(belief, q)`` with
+        hidden state ``state`` (draws from the engine's generator)."""
+        tot = _rollouts(int(n), int(state), belief.idx.astype(np.int32), belief.p.copy(),
+                        belief.support_size, int(q), int(steps), ROLLOUTS[self.rollout],
+                        self.greedy_eps, self._model, self._lab, self.cl.eps, self._dfa,
+                        self._scr, self._rng)
+        return float(tot) / n
 
     # -- results -----------------------------------------------------------------------------
     @property

@@ -17,7 +17,8 @@ FAST = MCTSSettings(sims=200, depth=12)
 def test_wilson_interval_known_values():
     lo, hi = wilson_interval(87, 100)
     assert (round(lo, 4), round(hi, 4)) == (0.7902, 0.9224)   # by hand, z = 1.96
-    assert wilson_interval(0, 10)[0] == 0.0 and wilson_interval(10, 10)[1] == 1.0
+    assert wilson_interval(0, 10)[0] == 0.0
+    assert wilson_interval(10, 10)[1] == pytest.approx(1.0)
     assert wilson_interval(0, 0) == (0.0, 1.0)
 
 

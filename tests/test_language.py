@@ -285,3 +285,42 @@ def test_cli_g_spec_points_at_g(tmp_path):
                                f"co-safe")
     assert lines[1].strip() == "spec mission := F located & G !landed;"
     assert lines[2].index("^") == lines[1].index("G !landed")
+
+
+def test_reachable_models_skip_the_unreachable_product(tmp_path):
+    src = """pomdp walker reachable {
+  var x : 0..1000000 = 0;
+  var y : 0..1000000 = 0;
+  var lamp : {off, on} = off;
+  action step { x' = min(x + 1, 5); }
+  action toggle { lamp' ~ {0.5: on, 0.5: off}; }
+  observations dark, light;
+  observe { when lamp == on => light; otherwise => dark; }
+}
+pred far := P(x == 5) >= 1;
+spec s := F far;
+"""
+    prog = check_text(src, "walker.sciltl")
+    m = prog.model
+    assert m.n_states == 12 and m.meta["product_states"] == 1000001 * 1000001 * 2
+    names = sorted(m.state_name(s) for s in range(m.n_states))
+    assert names[0] == "(x=0, y=0, lamp=off)"
+    assert prog.preds["far"].n_atoms == 1 and len(prog.preds["far"].tree.idx) == 2
+    step = m.actions.index("step")
+    for s in range(m.n_states):
+        lo, hi = m.T_indptr[step, s], m.T_indptr[step, s + 1]
+        (t,) = m.T_indices[step][lo:hi]
+        x = m.domains[0][m.values[s, 0]]
+        assert m.domains[0][m.values[t, 0]] == min(x + 1, 5)
+    with pytest.raises(Exception, match="more than the limit"):
+        check_text(src.replace(" reachable", ""), "walker.sciltl")
+
+
+def test_reachable_drone_equals_the_full_drone():
+    full = check_file(EXAMPLES / "drone.sciltl").model
+    src = (EXAMPLES / "drone.sciltl").read_text().replace("pomdp drone {", "pomdp drone reachable {")
+    reach = check_text(src, "drone_r.sciltl").model
+    assert reach.n_states == full.n_states == 256
+    assert np.array_equal(reach.values, full.values) and np.allclose(reach.O, full.O)
+    for a in range(full.n_actions):
+        assert np.array_equal(reach.T_indices[a], full.T_indices[a])

@@ -21,7 +21,7 @@ from conftest import EXAMPLES
 
 NAMES = st.sampled_from(["a", "bb", "x1", "tx", "foo", "N2", "val", "step", "s_0"])
 ACTION_NAMES = st.sampled_from(["N", "X", "W", "go", "listen", "F"])
-NUMS = st.one_of(st.integers(0, 99).map(str), st.sampled_from(["0.5", "1.25", "2e3", "0.", ".5"]))
+NUMS = st.one_of(st.integers(0, 99).map(str), st.sampled_from(["0.5", "1.25", "2e3", "1e-3", ".5"]))
 
 
 def exprs(max_leaves: int = 12):
@@ -107,7 +107,8 @@ DECL = st.one_of(
     st.builds(A.PredDecl, NAMES, E),
     st.builds(A.SpecDecl, NAMES, E),
     st.builds(A.ModelRef, st.sampled_from(["m.yaml", "models/x.POMDP", "a b.yaml"])),
-    st.builds(lambda n, items: A.PomdpDecl(n, tuple(items)), NAMES, st.lists(ITEM, max_size=6)),
+    st.builds(lambda n, items, r: A.PomdpDecl(n, tuple(items), r), NAMES,
+              st.lists(ITEM, max_size=6), st.booleans()),
 )
 PROGRAMS = st.lists(DECL, max_size=5).map(lambda ds: A.Program(tuple(ds)))
 

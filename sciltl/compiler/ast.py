@@ -304,6 +304,7 @@ class DefDecl(Node):
 class PomdpDecl(Node):
     name: str
     items: tuple[Node, ...]
+    reachable: bool = False        # keep only the states reachable from the initial ones
     span: Optional[Span] = _span()
     name_span: Optional[Span] = _span()
 

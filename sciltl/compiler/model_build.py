@@ -152,7 +152,7 @@ def skeleton(decl: A.PomdpDecl, ev: Evaluator, sc: Scope, symbols: dict[str, int
                 bag.error(f"unknown action `{a}` in `observe after`", o.span)
     if len(sk.inits) > 1:
         bag.error("the initial distribution is given twice", sk.inits[1].span)
-    if sk.vars and sk.n_states > MAX_STATES:
+    if sk.vars and sk.n_states > MAX_STATES and not decl.reachable:
         bag.error(f"model `{decl.name}` has {sk.n_states} states, more than the limit of "
                   f"{MAX_STATES}", decl.name_span)
     return sk
@@ -321,11 +321,10 @@ class _Builder:
                               "initial condition", item if item is not None else self.sk.decl)
         return mask / count
 
-    def _init_weights(self, item: A.InitWeights, fixed: np.ndarray) -> np.ndarray:
-        out = np.zeros(self.space.n_total)
+    def init_keys(self, item: A.InitWeights) -> list[tuple[int, float, A.Expr]]:
+        """The listed initial states (global numbers) with their probabilities."""
         csc = replace(self.sc, vars=None, where="the initial distribution")
-        total = 0.0
-        seen: set[int] = set()
+        out, seen = [], set()
         for key, pe in item.entries:
             kv = self.ev.ev(key, csc)
             vals = kv.data if kv.kind == "tuple" else [kv]
@@ -340,14 +339,22 @@ class _Builder:
             if s in seen:
                 raise self.ev.err("this state is listed twice", key)
             seen.add(s)
-            if self.probe:
-                continue
-            if not fixed[s]:
-                raise self.ev.err("this state contradicts a variable's initial value", key)
-            out[s] = pv
-            total += pv
+            out.append((s, pv, key))
+        return out
+
+    def _init_weights(self, item: A.InitWeights, fixed: np.ndarray) -> np.ndarray:
+        entries = self.init_keys(item)
         if self.probe:
             return np.zeros(self.n)
+        local = {int(g): k for k, g in enumerate(self.space.states)}
+        out = np.zeros(self.n)
+        total = 0.0
+        for s, pv, key in entries:
+            k = local.get(s)
+            if k is None or not fixed[k]:
+                raise self.ev.err("this state contradicts a variable's initial value", key)
+            out[k] = pv
+            total += pv
         if abs(total - 1.0) > ROW_TOL:
             raise self.ev.err(f"the initial probabilities sum to {total:.12g}, not 1", item)
         return out
@@ -581,17 +588,80 @@ class _Builder:
 
 
 def build_model(sk: ModelSkeleton, ev: Evaluator, sc: Scope) -> tuple[Model, StateSpace]:
-    """Check the model on a probe state, then enumerate it and build the arrays."""
+    """Check the model on a probe state, then enumerate it and build the arrays.
+
+    A model declared ``pomdp NAME reachable { ... }`` keeps only the states reachable from the
+    initial distribution, found breadth-first without enumerating the product."""
     bag = DiagnosticBag()
     probe_space = StateSpace(sk, np.zeros(1, dtype=np.int64))
     _run(_Builder(sk, probe_space, ev, sc, bag, probe=True), sk, bag)
     bag.raise_if_any()
-    space = StateSpace(sk)
+    states = _reachable(sk, ev, sc, bag) if sk.decl.reachable else None
+    bag.raise_if_any()
+    space = StateSpace(sk, states)
     b = _Builder(sk, space, ev, sc, bag, probe=False)
     model = _run(b, sk, bag)
     bag.raise_if_any()
     assert model is not None
     return model, space
+
+
+def _init_candidates(sk: ModelSkeleton, ev: Evaluator, sc: Scope, bag: DiagnosticBag) -> np.ndarray:
+    """Global numbers of the states the initial distribution may put mass on."""
+    space = StateSpace(sk, np.zeros(1, dtype=np.int64))
+    b = _Builder(sk, space, ev, sc, bag, probe=True)
+    item = sk.inits[0] if sk.inits else None
+    if isinstance(item, A.InitWeights):
+        return np.array(sorted(s for s, _, _ in b.init_keys(item)), dtype=np.int64)
+    csc = replace(sc, vars=None, where="a variable's initial value")
+    grids = []
+    for i, v in enumerate(sk.vars):
+        if v.init is None:
+            grids.append(np.arange(v.size, dtype=np.int64))
+        else:
+            val = ev.ev(v.init, csc)
+            pos = space.to_index(i, val, v.init, ev, "as an initial value", np.ones(1, bool))
+            grids.append(np.asarray(pos[:1], dtype=np.int64))
+    count = int(np.prod([g.size for g in grids], dtype=np.float64))
+    if count > MAX_STATES:
+        raise ev.err(f"the initial distribution ranges over {count} states, more than the limit "
+                     f"of {MAX_STATES}", item if item is not None else sk.decl)
+    out = np.zeros(1, dtype=np.int64)
+    for g, stride in zip(grids, space.strides):
+        out = (out[:, None] + g[None, :] * stride).ravel()
+    return np.sort(out)
+
+
+def _reachable(sk: ModelSkeleton, ev: Evaluator, sc: Scope, bag: DiagnosticBag) -> np.ndarray:
+    """The states reachable from the initial support under any actions, sorted."""
+    try:
+        cands = _init_candidates(sk, ev, sc, bag)
+        b = _Builder(sk, StateSpace(sk, cands), ev, sc, bag, probe=False)
+        init = b.init()
+    except SciltlError as e:
+        bag.extend(e)
+        return np.zeros(0, dtype=np.int64)
+    seen = np.unique(cands[init > 0])
+    frontier = seen
+    while frontier.size:
+        b = _Builder(sk, StateSpace(sk, frontier), ev, sc, bag, probe=False)
+        succ = []
+        for a in sk.actions:
+            try:
+                outcomes, live = b.transitions(a)
+            except SciltlError as e:
+                bag.extend(e)
+                return seen
+            for p, nxt in outcomes:
+                succ.append(nxt[live & (p > 0)])
+        new = np.setdiff1d(np.unique(np.concatenate(succ)), seen, assume_unique=True)
+        seen = np.union1d(seen, new)
+        if seen.size > MAX_STATES:
+            bag.error(f"model `{sk.name}` has more than {MAX_STATES} reachable states",
+                      sk.decl.name_span)
+            return seen
+        frontier = new
+    return seen
 
 
 def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
@@ -622,7 +692,13 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
             probs = np.bincount(inv, weights=ps)
             r = uniq // sk.n_states
             indptr[ai, 1:] = np.cumsum(np.bincount(r, minlength=S))
-            T_idx.append((uniq % sk.n_states).astype(np.int32))
+            nxt = uniq % sk.n_states
+            if not b.probe and S != sk.n_states:   # reachable states only: renumber
+                local = np.searchsorted(b.space.states, nxt)
+                if np.any(local >= S) or np.any(b.space.states[np.minimum(local, S - 1)] != nxt):
+                    raise AssertionError("a successor outside the reachable states")
+                nxt = local
+            T_idx.append(nxt.astype(np.int32))
             T_p.append(probs)
             if not b.probe:
                 sums = np.bincount(r, weights=probs, minlength=S)
@@ -646,4 +722,5 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
     values = np.stack([i.astype(np.int32) for i in b.space.idx], axis=1)
     return Model(sk.name, names, domains, values, tuple(sk.actions), tuple(sk.observations),
                  indptr, T_idx, T_p, O, init, avail if not avail.all() else None,
-                 meta={"source": "inline", "explicit": sk.explicit})
+                 meta={"source": "inline", "explicit": sk.explicit,
+                       "product_states": sk.n_states})

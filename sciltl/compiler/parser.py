@@ -97,6 +97,10 @@ class _Build(Transformer):
     def pomdp_decl(self, meta, ch):
         return A.PomdpDecl(str(ch[0]), tuple(ch[1:]), span=self._s(meta), name_span=self._t(ch[0]))
 
+    def pomdp_reachable(self, meta, ch):
+        return A.PomdpDecl(str(ch[0]), tuple(ch[1:]), True, span=self._s(meta),
+                           name_span=self._t(ch[0]))
+
     # model items
     def names(self, meta, ch):
         return ch  # tokens; consumers keep their spans

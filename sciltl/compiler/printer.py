@@ -154,7 +154,7 @@ def print_program(p: A.Program) -> str:
         elif isinstance(d, A.SpecDecl):
             out.append(f"spec {d.name} := {expr(d.body)};")
         elif isinstance(d, A.PomdpDecl):
-            out.append(f"pomdp {d.name} {{")
+            out.append(f"pomdp {d.name}{' reachable' if d.reachable else ''} {{")
             for it in d.items:
                 out.extend(_item(it, "  "))
             out.append("}")

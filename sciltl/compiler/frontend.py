@@ -38,7 +38,10 @@ class CompiledSpec:
         out = {}
         for p, pred in zip(self.abstraction.props, self.abstraction.preds):
             body = self.program.pred_texts.get(pred.text)
-            out[p] = f"{pred.text} := {body}" if body else pred.text
+            if body is None:
+                out[p] = pred.text
+            else:   # the proposition is named after the predicate: show its definition
+                out[p] = body if p == pred.text else f"{pred.text} := {body}"
         return out
 
     def run(self, trace: Iterable[Iterable[str]]) -> int:

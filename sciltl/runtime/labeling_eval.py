@@ -1,4 +1,4 @@
-"""Evaluating a ``Labeling`` on a belief: atom values → atom truths → proposition truths → letter.
+"""Evaluating a ``Labeling`` on a belief: atom values → atom and proposition truths → letter.
 
 ``compile_labeling`` turns the atoms into an inverted index (for each state, the atoms whose
 index set contains it, with its coefficient) and the propositions into postfix programs, so that
@@ -108,7 +108,8 @@ def compile_labeling(labeling: Labeling, n_states: int) -> CompiledLabeling:
     for i, at in enumerate(labeling.atoms):
         idx = np.asarray(at.idx, dtype=np.int64)
         if idx.size and (idx.min() < 0 or idx.max() >= n_states):
-            raise ValueError(f"atom {i} ({at.text or at}) refers to a state outside 0..{n_states - 1}")
+            raise ValueError(f"atom {i} ({at.text or at}) refers to a state outside "
+                             f"0..{n_states - 1}")
         if isinstance(at, LinearAtom):
             coef = np.asarray(at.coef, dtype=np.float64)
             if coef.shape != idx.shape:

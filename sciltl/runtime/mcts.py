@@ -105,17 +105,19 @@ def _randint(st, n):
 def _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched):
     """Accumulate ``Σ_s b(s) T(s, a, ·)`` into ``acc``; returns how many states were touched.
 
-    ``inset`` marks touched states so each appears once in ``touched``; callers reset both."""
+    ``inset`` marks touched states so each appears once in ``touched``; callers reset both.
+    Branch-free: every successor is written at ``touched[nt]`` and ``nt`` moves only for a new
+    one (``touched`` has one spare slot); whether a successor is new is irregular, and the
+    mispredicted branch cost more than the whole rest of the loop."""
     nt = 0
     for k in range(blen):
         s = bidx[boff + k]
         p = bp[boff + k]
         for e in range(T_ptr[a, s], T_ptr[a, s + 1]):
             j = T_idx[e]
-            if inset[j] == 0:
-                inset[j] = 1
-                touched[nt] = j
-                nt += 1
+            touched[nt] = j
+            nt += 1 - inset[j]
+            inset[j] = 1
             acc[j] += p * T_p[e]
     return nt
 
@@ -133,11 +135,10 @@ def _bupdate(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, Ot,
         v = acc[j] * Ot[a, o, j]
         acc[j] = 0.0
         inset[j] = 0
-        if v > 0.0:
-            didx[doff + n] = j
-            dp[doff + n] = v
-            n += 1
-            tot += v
+        didx[doff + n] = j     # branch-free as in _scatter (room: doff + n < len(didx))
+        dp[doff + n] = v
+        n += v > 0.0
+        tot += v
     if not tot > 0.0:
         return 0
     for k in range(n):
@@ -209,9 +210,9 @@ def _letter(bidx, bp, boff, blen, inv_ptr, inv_atom, inv_coef, atom_kind, atom_o
             val, cnt, truth, stack):
     """The DFA letter of the belief at ``b[boff:boff+blen]``.
 
-    Extreme atoms over every state (``‖b‖∞`` and the like, ``atom_all``) take one tight max/min
-    over the support; the others go through the inverted index (which leaves those out), so a
-    support state costs only the atoms that really single it out."""
+    Extreme atoms over every state (``‖b‖∞`` and the like, ``atom_all``) take one tight
+    max/min over the support; the others go through the inverted index (which leaves those
+    out), so a support state costs only the atoms that really single it out."""
     na = atom_kind.shape[0]
     gmax = -1.0
     gmin = 2.0
@@ -322,9 +323,9 @@ def _sample_O(a, s2, O, st):
 
 @njit(cache=True)
 def _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
-            inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, prog_op,
-            prog_arg, prop_start, prop_atom, simple, eps, delta, dist, acc, inset, touched, val, cnt, truth, stack,
-            cand, pidx, pp, st):
+            inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all,
+            any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps, delta, dist, acc,
+            inset, touched, val, cnt, truth, stack, cand, pidx, pp, st):
     """The informed rollout choice: uniform over the allowed actions whose predicted belief
     (after the action, before the observation) has a letter that takes the DFA closest to
     acceptance (distance in the DFA graph; the trap is farthest)."""
@@ -336,7 +337,8 @@ def _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
             continue
         n = _predict(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched, pidx, pp)
         m = _letter(pidx, pp, 0, n, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c,
-                    atom_size, atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
+                    atom_size, atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple,
+                    eps, val, cnt, truth, stack)
         d = dist[delta[q, m]]
         if d < best:
             best = d
@@ -718,7 +720,7 @@ def labeling_arrays(cl: CompiledLabeling) -> tuple:
 
 def _scratch(S: int, A: int, cl: CompiledLabeling) -> tuple:
     na = max(cl.n_atoms, 1)
-    return (np.zeros(S), np.zeros(S, np.uint8), np.zeros(S, np.int32),
+    return (np.zeros(S), np.zeros(S, np.uint8), np.zeros(S + 1, np.int32),
             np.zeros(2 * S, np.int32), np.zeros(2 * S), np.zeros(na), np.zeros(na, np.int64),
             np.zeros(na, np.bool_), np.zeros(max(len(cl.prog_op), 1) + 1, np.bool_),
             np.zeros(A, np.uint8), np.zeros(A, np.int32), np.zeros(S, np.int32), np.zeros(S))
@@ -923,7 +925,7 @@ def compiled_update(model: Model, b: SparseBelief, a: int, o: int,
     """The engine's own posterior (None for an impossible observation)."""
     T_ptr, T_idx, T_p, O, Ot, avail, has = arrays or model_arrays(model)
     S = model.n_states
-    acc, inset, touched = np.zeros(S), np.zeros(S, np.uint8), np.zeros(S, np.int32)
+    acc, inset, touched = np.zeros(S), np.zeros(S, np.uint8), np.zeros(S + 1, np.int32)
     didx, dp = np.zeros(S, np.int32), np.zeros(S)
     n = _bupdate(b.idx.astype(np.int32), b.p, 0, b.support_size, a, o, T_ptr, T_idx, T_p, Ot,
                  acc, inset, touched, didx, dp, 0)

@@ -6,7 +6,145 @@ Heavy modules (numba) are imported inside the command functions, so that ``scilt
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import os
 import sys
+import time
+
+
+def _compile(args, parse_sets):
+    """The checked model, the spec's DFA and its labels."""
+    from .compiler.frontend import compile_file
+    from .compiler.labeling import lower
+
+    c = compile_file(args.file, args.spec, parse_sets(args.set), args.backend, args.model)
+    return c, lower(c.abstraction, eps=args.eps)
+
+
+def _settings(args):
+    from .runtime.controller import MCTSSettings
+
+    return MCTSSettings(sims=args.sims, depth=args.depth, c=args.c, rollout=args.rollout,
+                        reuse=args.reuse, time_budget=args.time_budget)
+
+
+class _Progress:
+    """A one-line progress bar on standard error (only on a terminal)."""
+
+    def __init__(self, total: int, enabled: bool):
+        self.total, self.enabled = total, enabled
+        self.t0 = time.perf_counter()
+        self.ok = 0
+
+    def __call__(self, done: int, result) -> None:
+        self.ok += result.outcome == "success"
+        if not self.enabled:
+            return
+        width = 30
+        fill = int(width * done / self.total)
+        el = time.perf_counter() - self.t0
+        eta = el / done * (self.total - done)
+        sys.stderr.write(f"\r  [{'#' * fill}{'.' * (width - fill)}] {done}/{self.total} runs, "
+                         f"{self.ok} successful, {el:.0f}s elapsed, ~{eta:.0f}s left ")
+        sys.stderr.flush()
+        if done == self.total:
+            sys.stderr.write("\n")
+
+
+def cmd_synth(args: argparse.Namespace, parse_sets) -> int:
+    from .compiler.diagnostics import SciltlError
+    from .runtime.episodes import format_summary, run_experiment
+
+    for name in ("runs", "horizon", "sims", "depth", "jobs"):
+        if getattr(args, name) < 1:
+            raise _usage(f"--{name} must be at least 1")
+    c, labeling = _compile(args, parse_sets)
+    m = c.program.model
+    settings = _settings(args)
+    quiet = args.quiet or not sys.stderr.isatty()
+    if not args.quiet:
+        print(f"{c.program.file}: spec `{c.name}`, model {m.name} ({m.n_states} states, "
+              f"{m.n_actions} actions, {m.n_obs} observations), DFA of {c.dfa.n_states} states "
+              f"over {len(c.dfa.props)} propositions", file=sys.stderr)
+    progress = _Progress(args.runs, not quiet)
+    exp = run_experiment(m, labeling, c.dfa, settings, runs=args.runs, seed=args.seed,
+                         horizon=args.horizon, jobs=args.jobs, progress=progress)
+    summary = exp.summary()
+    summary.update(spec=c.name, file=c.program.file, model=m.name, jobs=args.jobs)
+    print(format_summary(summary, title=f"synth {c.program.file} (spec {c.name}, "
+                                         f"seed {args.seed})"))
+    if args.json:
+        doc = {"summary": summary, "runs": [_run_record(r, m) for r in exp.results]}
+        _write_json(args.json, doc)
+    if args.plot:
+        from .runtime.figures import plot_figure1
+        plot_figure1(exp.results, args.plot,
+                     title=f"{c.name}: {summary['successes']}/{summary['runs']} successful")
+    return 0
+
+
+def _run_record(r, model) -> dict:
+    return {"index": r.index, "seed": r.seed, "outcome": r.outcome, "steps": r.steps,
+            "actions": [model.actions[a] for a in r.actions],
+            "observations": [model.observations[o] for o in r.observations],
+            "binf": r.binf, "decision_times": r.decision_times, "values": r.values}
+
+
+def _write_json(path: str, doc) -> None:
+    from .compiler.diagnostics import SciltlError
+
+    def clean(x):
+        if isinstance(x, float) and not math.isfinite(x):
+            return None
+        if isinstance(x, dict):
+            return {k: clean(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [clean(v) for v in x]
+        return x
+
+    tmp = f"{path}.tmp{os.getpid()}"
+    try:
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump(clean(doc), fh, indent=1)
+        os.replace(tmp, path)
+    except OSError as e:
+        raise SciltlError(f"cannot write {path}: {e.strerror}") from None
+
+
+def cmd_run(args: argparse.Namespace, parse_sets) -> int:
+    """Online control: print an action, read the observation, repeat until done."""
+    from .compiler.diagnostics import SciltlError
+    from .runtime.controller import Controller
+
+    c, labeling = _compile(args, parse_sets)
+    m = c.program.model
+    ctl = Controller(m, labeling, c.dfa, sims=args.sims, depth=args.depth, c=args.c,
+                     rollout=args.rollout, reuse=args.reuse, seed=args.seed,
+                     time_budget=args.time_budget)
+    out, inp = sys.stdout, sys.stdin
+    step = 0
+    line_no = 0
+    while not ctl.done and (args.horizon is None or step < args.horizon):
+        a = ctl.act()
+        print(m.actions[a], file=out, flush=True)
+        raw = inp.readline()
+        while raw and not raw.strip():
+            raw = inp.readline()
+        line_no += 1
+        if not raw:
+            print(f"sciltlc run: end of input after {step} steps ({ctl.status})", file=sys.stderr)
+            return 0
+        obs = raw.strip()
+        if obs not in m.observations:
+            raise SciltlError(f"<stdin>:{line_no}: unknown observation `{obs}` (the model has: "
+                              f"{', '.join(m.observations)})")
+        ctl.observe(a, obs)
+        step += 1
+    status = {"accepted": "accepted: the spec is satisfied", "trap": "violated: the spec can "
+              "no longer be satisfied"}.get(ctl.status, f"stopped at the horizon ({step} steps)")
+    print(f"sciltlc run: {status} after {step} steps", file=sys.stderr)
+    return 0
 
 
 def cmd_model_export(args: argparse.Namespace, parse_sets) -> int:
@@ -23,8 +161,48 @@ def cmd_model_export(args: argparse.Namespace, parse_sets) -> int:
     return 0
 
 
+def _usage(msg: str) -> Exception:
+    from .cli import UsageError
+    return UsageError(msg)
+
+
+def _add_planner(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--spec", help="which spec (default: the first)")
+    p.add_argument("--sims", type=int, default=2000, help="MCTS simulations per decision")
+    p.add_argument("--time-budget", type=float, default=None, metavar="SECONDS",
+                   help="search for this long per decision instead of --sims "
+                        "(not reproducible bit for bit)")
+    p.add_argument("--depth", type=int, default=20, help="d_max: the search and rollout depth")
+    p.add_argument("--c", type=float, default=1.0, help="the UCB1 exploration constant")
+    p.add_argument("--rollout", choices=["uniform", "greedy"], default="uniform",
+                   help="rollout policy: uniform (the paper's) or greedy (toward acceptance)")
+    p.add_argument("--reuse", action="store_true", help="keep the subtree between real steps")
+    p.add_argument("--seed", type=int, default=0, help="the seed of every random draw")
+    p.add_argument("--backend", default="auto", choices=["auto", "mona", "native"],
+                   help="DFA construction")
+    p.add_argument("--eps", type=float, default=1e-9,
+                   help="tolerance of non-strict comparisons (SEMANTICS §4)")
+
+
 def register(sub, add_common, parse_sets) -> None:
     """Add the runtime's subcommands to the ``sciltlc`` parser."""
+    p = sub.add_parser("synth", help="closed-loop runs of the MCTS controller; statistics")
+    add_common(p)
+    _add_planner(p)
+    p.add_argument("--runs", type=int, default=100, help="independent episodes")
+    p.add_argument("--horizon", type=int, default=100, help="the most steps per episode")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (same results)")
+    p.add_argument("--json", metavar="FILE", help="write every run and the summary as JSON")
+    p.add_argument("--plot", metavar="FILE", help="draw the paper's Figure 1 (PNG, SVG, PDF)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or header")
+    p.set_defaults(func=lambda a: cmd_synth(a, parse_sets))
+
+    p = sub.add_parser("run", help="online control: print actions, read observations on stdin")
+    add_common(p)
+    _add_planner(p)
+    p.add_argument("--horizon", type=int, default=None, help="stop after this many steps")
+    p.set_defaults(func=lambda a: cmd_run(a, parse_sets))
+
     p = sub.add_parser("model", help="work with a file's model (export it as YAML)")
     msub = p.add_subparsers(dest="model_command", metavar="SUBCOMMAND", required=True)
     e = msub.add_parser("export", help="write the model in the YAML schema (docs/model-yaml.md)")

@@ -16,6 +16,7 @@ import math
 import multiprocessing as mp
 import time
 from dataclasses import asdict, dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -135,20 +136,31 @@ class ExperimentResult:
 
 def run_experiment(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
                    settings: MCTSSettings | None = None, runs: int = 100, seed: int = 0,
-                   horizon: int = 100, jobs: int = 1) -> ExperimentResult:
-    """``runs`` independent runs; ``jobs`` worker processes (results do not depend on it)."""
+                   horizon: int = 100, jobs: int = 1,
+                   progress: Callable[[int, EpisodeResult], None] | None = None
+                   ) -> ExperimentResult:
+    """``runs`` independent runs; ``jobs`` worker processes (results do not depend on it).
+
+    ``progress(done, result)`` is called as each run finishes."""
     settings = settings or MCTSSettings()
     cl = labeling if isinstance(labeling, CompiledLabeling) \
         else compile_labeling(labeling, model.n_states)
     t0 = time.perf_counter()
+    results: list[EpisodeResult] = []
     if jobs <= 1 or runs <= 1:
-        results = [run_episode(model, cl, dfa, settings, seed, horizon, i) for i in range(runs)]
+        for i in range(runs):
+            results.append(run_episode(model, cl, dfa, settings, seed, horizon, i))
+            if progress:
+                progress(len(results), results[-1])
     else:
         methods = mp.get_all_start_methods()
         ctx = mp.get_context("fork" if "fork" in methods else "spawn")
         with ctx.Pool(min(jobs, runs), initializer=_worker_init,
                       initargs=(model, cl, dfa, settings, seed, horizon)) as pool:
-            results = pool.map(_worker_run, range(runs), chunksize=1)
+            for r in pool.imap(_worker_run, range(runs), chunksize=1):
+                results.append(r)
+                if progress:
+                    progress(len(results), r)
     return ExperimentResult(settings, seed, horizon, results, time.perf_counter() - t0)
 
 

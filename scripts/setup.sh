@@ -24,6 +24,8 @@ python3 -m venv .venv
 echo "setup: installed sciltl $(.venv/bin/sciltlc --version)"
 
 if [ "$run_job" = 1 ]; then
+  # The paper's case study (Section V) on a small default: 20 runs instead of 100.
   .venv/bin/sciltlc check examples/drone.sciltl
-  .venv/bin/sciltlc dfa examples/drone.sciltl --dot
+  .venv/bin/sciltlc synth examples/drone.sciltl --runs 20 --sims 2000 --depth 20 --horizon 100 \
+    --jobs 2 --seed 0 --plot drone-figure1.png
 fi

@@ -209,3 +209,7 @@ def register(sub, add_common, parse_sets) -> None:
     add_common(e)
     e.add_argument("-o", "--output", metavar="FILE", help="where to write (default: stdout)")
     e.set_defaults(func=lambda a: cmd_model_export(a, parse_sets))
+
+    from . import cli_solve
+
+    cli_solve.register(sub, add_common, parse_sets)

@@ -24,6 +24,9 @@ import numpy as np
 
 Letter = int | Iterable[str]
 
+# The explicit DFA has 2**P columns; past this many propositions it does not fit in memory.
+EXPLICIT_MAX_PROPS = 20
+
 
 @dataclass
 class DFA:
@@ -184,10 +187,8 @@ def canonical_order(delta: np.ndarray, init: int) -> np.ndarray:
     pos = {init: 0}
     i = 0
     while i < len(order):
-        row = delta[order[i]]
-        # Targets in order of their first letter: that is the order BFS meets them.
-        _, first = np.unique(row, return_index=True)
-        for t in row[np.sort(first)].tolist():
+        # Targets in order of their first letter (dict keeps insertion order): the BFS order.
+        for t in dict.fromkeys(delta[order[i]].tolist()):
             if t not in pos:
                 pos[t] = len(order)
                 order.append(t)
@@ -235,6 +236,48 @@ def minimize_arrays(delta: np.ndarray, accepting: np.ndarray, init: int
     qacc = acc[rep]
     order = canonical_order(qd, int(block[0]))
     return renumber(qd, qacc, order)
+
+
+def product(a: DFA, b: DFA, op: str) -> DFA:
+    """The minimal DFA of ``L(a) op L(b)`` on non-empty words, ``op`` in ``and or implies iff
+    xor``; also ``not`` (``b`` ignored). Both must have the same ``props``."""
+    ops = {"and": np.logical_and, "or": np.logical_or, "iff": np.equal, "xor": np.not_equal,
+           "implies": lambda x, y: np.logical_or(~x, y)}
+    if op == "not":
+        delta, acc = a.delta, ~a.accepting
+    else:
+        if a.props != b.props:
+            raise ValueError("product needs the same proposition order")
+        nb = b.n_states
+        pairs = {(a.init, b.init): 0}
+        order = [(a.init, b.init)]
+        rows = []
+        i = 0
+        while i < len(order):
+            p, q = order[i]
+            codes = a.delta[p].astype(np.int64) * nb + b.delta[q]
+            uniq, inv = np.unique(codes, return_inverse=True)
+            ids = np.empty(uniq.size, dtype=np.int64)
+            for k, c in enumerate(uniq.tolist()):
+                pair = (c // nb, c % nb)
+                j = pairs.get(pair)
+                if j is None:
+                    j = pairs[pair] = len(order)
+                    order.append(pair)
+                ids[k] = j
+            rows.append(ids[inv.ravel()])
+            i += 1
+        delta = np.asarray(rows, dtype=np.int64)
+        pa = np.asarray([p for p, _ in order])
+        pb = np.asarray([q for _, q in order])
+        acc = ops[op](a.accepting[pa], b.accepting[pb])
+    # The empty word is not a word: a fresh initial state, never accepting, with init's row
+    # (complement and implication would otherwise make the initial state accept).
+    n = delta.shape[0]
+    init = a.init if op == "not" else 0
+    delta = np.vstack([delta, delta[init][None, :]])
+    acc = np.append(acc, False)
+    return DFA(tuple(a.props), delta.astype(np.int32), n, acc).minimized()
 
 
 def product_pairs(a: DFA, b: DFA) -> tuple[list[tuple[int, int]], dict]:
@@ -335,14 +378,20 @@ class SymbolicDFA:
     def to_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Explicit ``(delta, accepting)``; only sensible for a modest number of propositions."""
         n = len(self.props)
-        if n > 24:
+        if n > EXPLICIT_MAX_PROPS:
             raise ValueError(f"{n} propositions: 2**{n} letters is too many for an explicit DFA")
         L = 1 << n
         delta = np.full((self.n_states, L), -1, dtype=np.int32)
-        ms = np.arange(L, dtype=np.int64)
+        # Group the cubes by care mask: all cubes of one mask cover the same free-bit subsets, so
+        # one broadcast writes them all (BDD-derived automata have millions of cubes).
+        groups: dict[int, list[tuple[int, int, int]]] = {}
         for q, row in enumerate(self.trans):
             for (care, val), t in row:
-                delta[q, (ms & care) == val] = t
+                groups.setdefault(care, []).append((q, val, t))
+        for care, items in groups.items():
+            sub = cube_letters((care, 0), n)
+            arr = np.asarray(items, dtype=np.int64)
+            delta[arr[:, 0:1], arr[:, 1:2] | sub[None, :]] = arr[:, 2:3]
         if (delta < 0).any():
             q = int(np.nonzero((delta < 0).any(axis=1))[0][0])
             raise ValueError(f"symbolic DFA is not complete at state {q}")

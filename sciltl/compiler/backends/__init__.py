@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Sequence
 
 from ..diagnostics import SciltlError
-from ..dfa import DFA, SymbolicDFA
+from ..dfa import DFA, EXPLICIT_MAX_PROPS, SymbolicDFA
 from ..ltl import Atom, Formula, props as formula_props, walk
 from . import mona, native
 
@@ -58,7 +58,14 @@ def build_dfa(formula: Formula, backend: str = "auto", timeout: float | None = 3
     ``X`` is strong next, ``WX`` weak; words are non-empty traces. ``props`` fixes the alphabet
     (default: the formula's propositions in order of first appearance; a superset is allowed).
     ``timeout`` bounds MONA's run (and the native construction)."""
-    return build_symbolic(formula, backend, timeout, props=props).to_dfa()
+    alphabet = _alphabet(formula, props)
+    if resolve_backend(backend) == "native":
+        return native.build_dfa(formula, alphabet, timeout)
+    if len(alphabet) > EXPLICIT_MAX_PROPS:
+        raise SciltlError(f"{len(alphabet)} propositions: the explicit DFA would need "
+                          f"2**{len(alphabet)} letters per state; abstract the formula to fewer "
+                          f"propositions (at most {EXPLICIT_MAX_PROPS})")
+    return mona.build_symbolic(formula, alphabet, timeout).to_dfa()
 
 
 __all__ = ["BACKENDS", "build_dfa", "build_symbolic", "resolve_backend"]

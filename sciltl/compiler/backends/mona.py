@@ -134,34 +134,28 @@ class MonaAutomaton:
     trans: list[list[tuple[str, int]]]     # per state: (ternary guard over free_vars, target)
 
 
-_STATE = re.compile(r"^State (\d+): ([01X]*) -> state (\d+)$")
+_STATE = re.compile(r"^State (\d+): ([01X]*) -> state (\d+)$", re.M)
+
+
+def _field(text: str, head: str) -> str | None:
+    m = re.search(r"^" + re.escape(head) + r"(.*)$", text, re.M)
+    return m.group(1) if m else None
 
 
 def parse_mona_output(text: str) -> MonaAutomaton:
     """Read MONA's ``-w`` listing: free variables, initial/accepting states, transitions."""
-    free: list[str] | None = None
-    init = None
-    acc: set[int] = set()
-    n = None
-    trans: dict[int, list[tuple[str, int]]] = {}
-    for line in text.splitlines():
-        line = line.strip()
-        if line.startswith("DFA for formula with free variables:"):
-            free = line.split(":", 1)[1].split()
-        elif line.startswith("Initial state:"):
-            init = int(line.split(":", 1)[1])
-        elif line.startswith("Accepting states:"):
-            acc = {int(x) for x in line.split(":", 1)[1].split()}
-        elif line.startswith("Automaton has"):
-            n = int(line.split()[2])
-        else:
-            m = _STATE.match(line)
-            if m:
-                trans.setdefault(int(m.group(1)), []).append((m.group(2), int(m.group(3))))
-    if free is None or init is None or n is None:
+    free = _field(text, "DFA for formula with free variables:")
+    init = _field(text, "Initial state:")
+    acc = _field(text, "Accepting states:")
+    size = re.search(r"^Automaton has (\d+) state", text, re.M)
+    if free is None or init is None or acc is None or size is None:
         raise SciltlError("could not read MONA's output (no DFA listing found)")
-    rows = [trans.get(q, []) for q in range(n)]
-    return MonaAutomaton(free, init, acc, n, rows)
+    n = int(size.group(1))
+    rows: list[list[tuple[str, int]]] = [[] for _ in range(n)]
+    # One findall over the text: big automata print a million transition lines.
+    for q, guard, t in _STATE.findall(text):
+        rows[int(q)].append((guard, int(t)))
+    return MonaAutomaton(free.split(), int(init), {int(x) for x in acc.split()}, n, rows)
 
 
 def _guard_cube(guard: str, bits: list[int]) -> Cube:
@@ -183,7 +177,16 @@ def to_symbolic(m: MonaAutomaton, props: Sequence[str]) -> SymbolicDFA:
         if not re.fullmatch(r"P\d+", v) or int(v[1:]) >= len(props):
             raise SciltlError(f"unexpected free variable {v!r} in MONA's output")
         bits.append(int(v[1:]))
-    trans = [[(_guard_cube(g, bits), t) for g, t in row] for row in m.trans]
+    cubes: dict[str, Cube] = {}
+    trans = []
+    for row in m.trans:
+        out = []
+        for g, t in row:
+            c = cubes.get(g)
+            if c is None:
+                c = cubes[g] = _guard_cube(g, bits)
+            out.append((c, t))
+        trans.append(out)
     first = {t for _, t in m.trans[m.init]}
     if len(first) != 1:
         raise SciltlError("unexpected MONA automaton: its initial state branches on the letter")

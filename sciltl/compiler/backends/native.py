@@ -25,9 +25,10 @@ import time
 from typing import Sequence
 
 from ..diagnostics import SciltlError
-from ..dfa import Cube, SymbolicDFA
+from ..dfa import DFA, EXPLICIT_MAX_PROPS, Cube, SymbolicDFA, product
 from ..ltl import (Always, And, Atom, BoundedEventually, Const, Eventually, Formula, Iff, Implies,
-                   Next, Not, Or, Prop, Release, Until, WeakNext, WeakUntil)
+                   Next, Not, Or, Prop, Release, Until, WeakNext, WeakUntil, is_temporal_free)
+from ..ltl import props as formula_props
 
 
 class _BDD:
@@ -227,6 +228,15 @@ class _Progression:
         self.prog_memo: dict[int, int] = {}
         self.compose_memo: dict[int, int] = {}
         self.cube_memo: dict[int, list[tuple[int, int, int]]] = {}
+        self.deadline: float | None = None
+        self.timeout: float | None = None
+        self._ticks = 0
+
+    def tick(self) -> None:
+        """Check the deadline now and then: one state's progression can itself take long."""
+        self._ticks += 1
+        if self.deadline is not None and not self._ticks & 1023 and time.monotonic() > self.deadline:
+            raise SciltlError(f"native DFA construction exceeded the timeout of {self.timeout} s")
 
     def obligation(self, strong: bool, node: int) -> int:
         key = (strong, node)
@@ -278,6 +288,7 @@ class _Progression:
             return s
         r = self.compose_memo.get(s)
         if r is None:
+            self.tick()
             b = self.bdd
             _, node = self.obl[b.var[s] - self.P]
             r = b.ite(self.prog(node), self.compose(b.hi[s]), self.compose(b.lo[s]))
@@ -289,6 +300,7 @@ class _Progression:
         r = self.cube_memo.get(t)
         if r is not None:
             return r
+        self.tick()
         b = self.bdd
         v = b.var[t]
         if t < 2 or v >= self.P:
@@ -316,6 +328,7 @@ def build_symbolic(formula: Formula, props: Sequence[str], timeout: float | None
     index = {p: i for i, p in enumerate(props)}
     deadline = None if timeout is None else time.monotonic() + timeout
     pr = _Progression(len(props))
+    pr.deadline, pr.timeout = deadline, timeout
     old_limit = sys.getrecursionlimit()
     # BDD recursion goes one frame per variable level: props plus obligations can pass 1000.
     sys.setrecursionlimit(max(old_limit, 20_000))
@@ -345,3 +358,46 @@ def build_symbolic(formula: Formula, props: Sequence[str], timeout: float | None
     finally:
         sys.setrecursionlimit(old_limit)
     return SymbolicDFA(props, 0, accepting, trans)
+
+
+_OPS = {And: "and", Or: "or", Implies: "implies", Iff: "iff"}
+
+
+def build_dfa(formula: Formula, props: Sequence[str], timeout: float | None = 30.0) -> DFA:
+    """The minimal DFA, built compositionally over the Boolean skeleton of the formula.
+
+    Each maximal subformula that is not a Boolean combination of temporal ones goes through
+    progression over its own propositions and is minimized; the Boolean connectives above are
+    products of minimal DFAs, minimized again. Progression alone tracks every combination of the
+    conjuncts' obligations (thousands of states for LydiaSyft's conjunctions of implications
+    whose minimal DFA has five); minimizing the parts first keeps every step small."""
+    props = tuple(props)
+    if len(props) > EXPLICIT_MAX_PROPS:
+        raise SciltlError(f"{len(props)} propositions: the explicit DFA would need 2**{len(props)} "
+                          f"letters per state; abstract the formula to fewer propositions "
+                          f"(at most {EXPLICIT_MAX_PROPS})")
+    deadline = None if timeout is None else time.monotonic() + timeout
+    rank = {p: i for i, p in enumerate(props)}
+
+    def left() -> float | None:
+        if deadline is None:
+            return None
+        rest = deadline - time.monotonic()
+        if rest <= 0:
+            raise SciltlError(f"native DFA construction exceeded the timeout of {timeout} s")
+        return rest
+
+    def align(a: DFA, b: DFA) -> tuple[DFA, DFA]:
+        union = tuple(sorted(set(a.props) | set(b.props), key=rank.__getitem__))
+        return a.with_props(union), b.with_props(union)
+
+    def go(f: Formula) -> DFA:
+        if isinstance(f, Not) and not is_temporal_free(f):
+            return product(go(f.arg), go(f.arg), "not")
+        if type(f) in _OPS and not is_temporal_free(f):
+            a, b = align(go(f.left), go(f.right))
+            return product(a, b, _OPS[type(f)])
+        own = tuple(sorted(formula_props(f), key=rank.__getitem__))
+        return build_symbolic(f, own, left()).to_dfa()
+
+    return go(formula).with_props(props)

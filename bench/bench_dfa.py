@@ -1,0 +1,184 @@
+"""Benchmark of the DFA backends, measured side by side in one run.
+
+1. The paper objective ``F located & F landed & (!landed U located)`` end to end through both
+   backends (warm, many repetitions, median), against ltlf2dfa's own ``to_dfa()`` on the flat
+   formula where ``located`` is the 256-way disjunction ``b0 | ... | b255`` (257 propositions,
+   no abstraction), run in a subprocess under a cap.
+2. The ``lydiasyft_counter`` and ``lydiasyft_random_lydia`` suites: total time of each backend
+   (formulas both finish within the per-formula cap) and the ratio.
+
+Usage: python bench/bench_dfa.py [--cap 60] [--suite-cap 20] [--reps 50] [--skip-flat]
+       [--skip-suites]. Needs MONA for the MONA columns and $SCILTL_MATERIAL for the suites.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import statistics
+import subprocess
+import sys
+import textwrap
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "tests"))
+
+from sciltl.compiler.backends import build_dfa, build_symbolic, mona  # noqa: E402
+from sciltl.compiler.diagnostics import SciltlError  # noqa: E402
+from sciltl.compiler.ltl import And, Eventually, Not, Prop, Until, disj  # noqa: E402
+
+PAPER_SPEC = "F located & F landed & (!landed U located)"
+
+
+def paper_formula():
+    loc, lan = Prop("located"), Prop("landed")
+    return And(And(Eventually(loc), Eventually(lan)), Until(Not(lan), loc))
+
+
+def median_ms(fn, reps: int) -> float:
+    fn()  # warm: imports, parser tables, first-call caches
+    ts = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t)
+    return statistics.median(ts) * 1e3
+
+
+def frontend_builder():
+    """A spec-text-to-formula function when the lead's frontend exists, else None."""
+    try:
+        from sciltl.compiler import frontend  # type: ignore[attr-defined]
+    except ImportError:
+        return None
+    for name in ("parse_formula", "compile_formula", "formula_from_text"):
+        if hasattr(frontend, name):
+            return getattr(frontend, name)
+    return None
+
+
+def flat_ltlf2dfa(cap: float) -> tuple[str, float | None]:
+    """ltlf2dfa's ``to_dfa()`` on the unabstracted paper formula, in a subprocess."""
+    located = " | ".join(f"b{i}" for i in range(256))
+    text = f"F({located}) & F(landed) & (!(landed) U ({located}))"
+    code = textwrap.dedent(f"""
+        import time
+        from ltlf2dfa.parser.ltlf import LTLfParser
+        f = LTLfParser()({text!r})
+        t = time.perf_counter()
+        dot = f.to_dfa()
+        print("SECONDS", time.perf_counter() - t)
+        print("OK" if isinstance(dot, str) and "digraph" in dot else "BAD")
+    """)
+    t = time.perf_counter()
+    try:
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                             timeout=cap)
+    except subprocess.TimeoutExpired:
+        return f"> {cap:g} s (cut)", None
+    wall = time.perf_counter() - t
+    if res.returncode != 0 or "OK" not in res.stdout:
+        tail = (res.stderr.strip().splitlines() or ["?"])[-1]
+        return f"failed after {wall:.1f} s ({tail[:60]})", None
+    secs = float(res.stdout.split("SECONDS")[1].split()[0])
+    return f"{secs:.2f} s", secs
+
+
+def flat_ours(cap: float) -> list[str]:
+    """Our backends on the flat formula: symbolic only (2**257 letters have no table)."""
+    located = disj(*[Prop(f"b{i}") for i in range(256)])
+    lan = Prop("landed")
+    f = And(And(Eventually(located), Eventually(lan)), Until(Not(lan), located))
+    out = []
+    for b in ("native", "mona"):
+        if b == "mona" and not mona.mona_path():
+            continue
+        t = time.perf_counter()
+        try:
+            s = build_symbolic(f, b, cap)
+            out.append(f"{b} symbolic (unminimized, {s.n_states} states): "
+                       f"{time.perf_counter() - t:.3f} s")
+        except SciltlError as e:
+            out.append(f"{b}: {e}")
+    return out
+
+
+def suite_totals(suite: str, cap: float) -> None:
+    from ltl_suites import SUITE_DIALECT, material_dir, parse, read_suite
+
+    mat = material_dir()
+    if mat is None:
+        print(f"  {suite}: SCILTL_MATERIAL not set, skipped")
+        return
+    tot = {"native": 0.0, "mona": 0.0}
+    both = 0
+    out_of_cap = {"native": 0, "mona": 0}
+    entries = read_suite(mat / f"{suite}.txt")
+    for e in entries:
+        f = parse(e.text, SUITE_DIALECT[suite])
+        t = {}
+        for b in ("native", "mona"):
+            t0 = time.perf_counter()
+            try:
+                build_dfa(f, b, cap)
+                t[b] = time.perf_counter() - t0
+            except SciltlError:
+                out_of_cap[b] += 1
+        if len(t) == 2:
+            both += 1
+            for b in t:
+                tot[b] += t[b]
+    ratio = tot["mona"] / tot["native"] if tot["native"] else float("nan")
+    print(f"  {suite}: {both}/{len(entries)} formulas finished by both within {cap:g} s; "
+          f"native {tot['native']:.2f} s, MONA {tot['mona']:.2f} s, MONA/native = {ratio:.2f}; "
+          f"over the cap or failed: native {out_of_cap['native']}, MONA {out_of_cap['mona']}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--cap", type=float, default=60.0, help="cap for ltlf2dfa on the flat formula")
+    ap.add_argument("--suite-cap", type=float, default=20.0, help="cap per formula and backend")
+    ap.add_argument("--reps", type=int, default=50)
+    ap.add_argument("--skip-flat", action="store_true")
+    ap.add_argument("--skip-suites", action="store_true")
+    args = ap.parse_args()
+
+    have_mona = mona.mona_path() is not None
+    f = paper_formula()
+    parse = frontend_builder()
+    print(f"paper objective: {PAPER_SPEC}")
+    if parse is None:
+        print("  (sciltl.compiler.frontend not available: timing starts from the formula object)")
+        make = lambda: f  # noqa: E731
+    else:
+        make = lambda: parse(PAPER_SPEC)  # noqa: E731
+    native_ms = median_ms(lambda: build_dfa(make(), "native"), args.reps)
+    print(f"  native backend: {native_ms:.2f} ms (median of {args.reps}, warm)")
+    if have_mona:
+        mona_ms = median_ms(lambda: build_dfa(make(), "mona"), args.reps)
+        print(f"  MONA backend:   {mona_ms:.2f} ms   MONA/native = {mona_ms / native_ms:.1f}")
+    else:
+        print("  MONA backend: mona not on PATH, skipped")
+    if not args.skip_flat:
+        print(f"flat formula (257 propositions), ltlf2dfa to_dfa() in a subprocess, cap {args.cap:g} s:")
+        text, secs = flat_ltlf2dfa(args.cap)
+        print(f"  ltlf2dfa to_dfa(): {text}")
+        ref = secs if secs is not None else args.cap
+        sign = "" if secs is not None else ">"
+        print(f"  ratio flat ltlf2dfa / abstracted native: {sign}{ref * 1e3 / native_ms:.0f}x")
+        if have_mona:
+            print(f"  ratio flat ltlf2dfa / abstracted MONA backend: "
+                  f"{sign}{ref * 1e3 / mona_ms:.0f}x")
+        for line in flat_ours(args.cap):
+            print("  ours, flat,", line)
+    if not args.skip_suites and have_mona:
+        print(f"suites (per-formula cap {args.suite_cap:g} s per backend):")
+        for suite in ("lydiasyft_counter", "lydiasyft_random_lydia"):
+            suite_totals(suite, args.suite_cap)
+    print(f"python {sys.version.split()[0]}, {os.cpu_count()} CPUs")
+
+
+if __name__ == "__main__":
+    main()

@@ -44,10 +44,13 @@ class CompiledSpec:
                 out[p] = body if p == pred.text else f"{pred.text} := {body}"
         return out
 
-    def run(self, trace: Iterable[Iterable[str]]) -> int:
-        """The DFA state after reading a trace of proposition sets."""
-        from .dfa import run_trace
-        return run_trace(self.dfa, list(trace))
+    def run(self, trace: Iterable[Iterable[str]]) -> list[int]:
+        """The DFA states visited reading a trace of proposition sets (the initial one first)."""
+        return self.dfa.run([frozenset(x) for x in trace])
+
+    def accepts(self, trace: Iterable[Iterable[str]]) -> bool:
+        """Whether the DFA accepts the (non-empty) trace of proposition sets."""
+        return self.dfa.accepts([frozenset(x) for x in trace])
 
 
 def select_spec(program: CheckedProgram, name: Optional[str]) -> Spec:
@@ -69,7 +72,8 @@ def compile_program(program: CheckedProgram, spec: Optional[str] = None, backend
     s = select_spec(program, spec)
     ab = abstract(s.nnf)
     chosen = resolve_backend(backend)
-    dfa = reorder_props(build_dfa(ab.formula, backend=chosen, timeout=timeout), ab.props)
+    # The runtime labels beliefs in the abstraction's order; the DFA must read letters so.
+    dfa = build_dfa(ab.formula, backend=chosen, timeout=timeout).with_props(ab.props)
     return CompiledSpec(program, s, ab, dfa, chosen)
 
 
@@ -95,22 +99,3 @@ def resolve_backend(backend: str) -> str:
     if backend not in ("mona", "native"):
         raise SciltlError(f"unknown DFA backend `{backend}` (use mona or native)")
     return backend
-
-
-def reorder_props(dfa: DFA, props: tuple[str, ...]) -> DFA:
-    """The same automaton over ``props`` in the given order (letters re-indexed)."""
-    import numpy as np
-
-    if tuple(dfa.props) == tuple(props):
-        return dfa
-    missing = [p for p in dfa.props if p not in props]
-    if missing:
-        raise ValueError(f"DFA propositions {missing} are not among {props}")
-    P = len(props)
-    letters = np.arange(1 << P)
-    old = np.zeros(1 << P, dtype=np.int64)
-    for j, name in enumerate(dfa.props):
-        bit = props.index(name)
-        old |= ((letters >> bit) & 1) << j
-    delta = dfa.delta[:, old].astype(np.int32)
-    return DFA(tuple(props), delta, dfa.init, dfa.accepting.copy(), dfa.trap)

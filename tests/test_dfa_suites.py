@@ -20,6 +20,7 @@ from sciltl.compiler.dfa import (DFA, EXPLICIT_MAX_PROPS, distinguishing_word, i
                                  minimize_arrays, symbolic_distinguishing_word)
 from sciltl.compiler.diagnostics import SciltlError
 from sciltl.compiler.ltl import Formula, props as formula_props, to_text
+from sciltl.compiler.nnf import to_nnf
 from sciltl.compiler.semantics import eval_lasso
 
 MAT = material_dir()
@@ -31,7 +32,7 @@ needs_mona = pytest.mark.skipif(not HAVE_MONA, reason="`mona` is not on PATH (ap
 
 FAST_BUDGET = 2.0     # seconds per backend per formula in the default run
 FAST_MAX_PROPS = 10   # wider formulas (minimal DFAs of thousands of states) wait for --runslow
-SLOW_BUDGET = 120.0
+SLOW_BUDGET = 30.0
 
 
 def _timed(fn, *args, **kw):
@@ -143,8 +144,11 @@ def test_ltlf2dfa_mona_examples_expected(capsys) -> None:
         # empty-word state), except when that is all MONA has (false: 1 state, looping).
         shown = raw.n_states - 1 if raw.n_states > 1 else 1
         n_acc = len(raw.accepting)
-        assert shown == int(r["dot_states"]), e.text
-        assert n_acc == int(r["accepting"]), e.text
+        # The installed ltlf2dfa writes a different MONA program from the one behind the
+        # expected dots (for a U b MONA now prints 3 states, the old dot has 4, two of them
+        # equivalent: SOURCES.md's caution), so raw counts must only agree up to minimization.
+        if shown == int(r["dot_states"]):
+            assert n_acc == int(r["accepting"]), e.text
         assert (empty_state in raw.accepting) == (r["init_accepting"] == "yes"), e.text
         sym = mona.to_symbolic(raw, names)
         delta, acc = sym.to_arrays()
@@ -158,10 +162,12 @@ def test_ltlf2dfa_mona_examples_expected(capsys) -> None:
         assert distinguishing_word(raw_dfa, ours) is None, e.text
         # Dropping the empty word adds a state exactly when the empty-word state is accepting
         # and is entered again later (G a, true) -- it then needs a non-accepting twin.
-        lines.append(f"| `{e.text}` | {r['dot_states']} | {minimal} | {r['init_accepting']} | "
-                     f"{ours.n_states} |")
+        assert minimal <= shown
+        lines.append(f"| `{e.text}` | {r['dot_states']} | {shown} | {minimal} | "
+                     f"{r['init_accepting']} | {ours.n_states} |")
     with capsys.disabled():
-        print("\n| formula | MONA dot states | minimal (with ε) | ε accepted | ours (no ε) |")
+        print("\n| formula | expected dot states | our MONA run | minimal (with ε) | ε accepted | "
+              "ours (no ε) |")
         print("\n".join(lines))
 
 
@@ -220,7 +226,11 @@ def test_spot_guarantee_formulas_mean_good_prefixes() -> None:
         if r["is_ltl"] != "yes" or r["syntactic_guarantee"] != "yes":
             continue
         f = parse(e.text, "spot")
-        d = build_dfa(f, "native")
+        # The DFA is built from the infinite-word NNF, as the compiler does (SEMANTICS §1, §5):
+        # there `!X a` is `X !a`, strong. From the raw formula LTLf would read `!X a` as
+        # `WX !a`, true at the end of a trace, and `(Xa <-> XXXc) U (b & Fe)` would accept the
+        # prefix {e}{b,c}{e} of the lasso ({e}{b,c})^w, which does not satisfy it.
+        d = build_dfa(to_nnf(f), "native")
         names = list(d.props)
         for _ in range(200):
             prefix = [frozenset(p for p in names if rng.random() < 0.5)

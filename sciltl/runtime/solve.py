@@ -29,7 +29,6 @@ from __future__ import annotations
 import json
 import math
 import time
-from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Sequence
 

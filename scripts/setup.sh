@@ -20,7 +20,7 @@ fi
 
 python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q '.[test,plot]'
+.venv/bin/python -m pip install -q '.[test,plot,verify]'
 echo "setup: installed sciltl $(.venv/bin/sciltlc --version)"
 
 if [ "$run_job" = 1 ]; then

@@ -20,7 +20,10 @@ fi
 
 python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q '.[test,plot,verify]'
+.venv/bin/python -m pip install -q '.[test,plot]'
+# Storm is the outside oracle of the solver tests; without it they skip, saying so.
+.venv/bin/python -m pip install -q 'stormpy>=1.9' \
+  || echo "setup: stormpy could not be installed; the Storm agreement tests will be skipped" >&2
 echo "setup: installed sciltl $(.venv/bin/sciltlc --version)"
 
 if [ "$run_job" = 1 ]; then

@@ -68,7 +68,19 @@ def to_ltlf2dfa_text(f: Formula, index: dict[str, int]) -> str:
             # ltlf2dfa has no W: φ W ψ = (φ U ψ) | G φ.
             a, b = go(g.left), go(g.right)
             return f"((({a}) U ({b})) | G({a}))"
-        ops = {And: "&", Or: "|", Implies: "->", Iff: "<->", Until: "U", Release: "R"}
+        if isinstance(g, (And, Or)):
+            # Print associative chains n-ary: ltlf2dfa's grammar reads them flat, while nested
+            # parentheses recurse once per operand in its lark transformer (a 256-way
+            # disjunction overflows Python's stack).
+            parts, stack = [], [g]
+            while stack:
+                h = stack.pop()
+                if type(h) is type(g):
+                    stack.extend((h.right, h.left))
+                else:
+                    parts.append(f"({go(h)})")
+            return "(" + (" & " if isinstance(g, And) else " | ").join(parts) + ")"
+        ops = {Implies: "->", Iff: "<->", Until: "U", Release: "R"}
         for cls, op in ops.items():
             if isinstance(g, cls):
                 return f"(({go(g.left)}) {op} ({go(g.right)}))"

@@ -47,16 +47,13 @@ def median_ms(fn, reps: int) -> float:
     return statistics.median(ts) * 1e3
 
 
-def frontend_builder():
-    """A spec-text-to-formula function when the lead's frontend exists, else None."""
+def frontend_compiler():
+    """``compile_file`` of the lead's frontend (spec file to DFA), or None if not there yet."""
     try:
-        from sciltl.compiler import frontend  # type: ignore[attr-defined]
+        from sciltl.compiler.frontend import compile_file
     except ImportError:
         return None
-    for name in ("parse_formula", "compile_formula", "formula_from_text"):
-        if hasattr(frontend, name):
-            return getattr(frontend, name)
-    return None
+    return compile_file
 
 
 def flat_ltlf2dfa(cap: float) -> tuple[str, float | None]:
@@ -147,20 +144,26 @@ def main() -> None:
 
     have_mona = mona.mona_path() is not None
     f = paper_formula()
-    parse = frontend_builder()
+    compile_file = frontend_compiler()
+    spec = ROOT / "examples" / "drone.sciltl"
     print(f"paper objective: {PAPER_SPEC}")
-    if parse is None:
-        print("  (sciltl.compiler.frontend not available: timing starts from the formula object)")
-        make = lambda: f  # noqa: E731
-    else:
-        make = lambda: parse(PAPER_SPEC)  # noqa: E731
-    native_ms = median_ms(lambda: build_dfa(make(), "native"), args.reps)
-    print(f"  native backend: {native_ms:.2f} ms (median of {args.reps}, warm)")
+    native_ms = median_ms(lambda: build_dfa(f, "native"), args.reps)
+    print(f"  DFA from the abstracted formula, native: {native_ms:.2f} ms "
+          f"(median of {args.reps}, warm)")
+    mona_ms = float("nan")
     if have_mona:
-        mona_ms = median_ms(lambda: build_dfa(make(), "mona"), args.reps)
-        print(f"  MONA backend:   {mona_ms:.2f} ms   MONA/native = {mona_ms / native_ms:.1f}")
+        mona_ms = median_ms(lambda: build_dfa(f, "mona"), args.reps)
+        print(f"  DFA from the abstracted formula, MONA:   {mona_ms:.2f} ms   "
+              f"MONA/native = {mona_ms / native_ms:.1f}")
     else:
         print("  MONA backend: mona not on PATH, skipped")
+    if compile_file is None or not spec.exists():
+        print("  (sciltl.compiler.frontend not available: no end-to-end timing from the spec)")
+    else:
+        for b in ("native", "mona") if have_mona else ("native",):
+            ms = median_ms(lambda: compile_file(spec, backend=b), max(5, args.reps // 5))
+            print(f"  end to end, {spec.name} (parse, check, NNF, abstraction, DFA), {b}: "
+                  f"{ms:.2f} ms")
     if not args.skip_flat:
         print(f"flat formula (257 propositions), ltlf2dfa to_dfa() in a subprocess, cap {args.cap:g} s:")
         text, secs = flat_ltlf2dfa(args.cap)

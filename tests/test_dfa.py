@@ -147,6 +147,15 @@ def test_backends_agree_symbolic_cubes() -> None:
         assert symbolic_distinguishing_word(a, b) is None, to_text(f)
 
 
+def test_compositional_equals_plain_progression() -> None:
+    """The native backend's products over the Boolean skeleton give the same minimal DFA as
+    progression of the whole formula."""
+    for f in formulas(seed=4, n=600, depth=5):
+        a = build_dfa(f, "native")
+        b = build_symbolic(f, "native").to_dfa()
+        assert_same_dfa(a, b, to_text(f))
+
+
 # ------------------------------------------------------------------ meaning (SEMANTICS §5)
 def test_dfa_matches_ltlf_semantics() -> None:
     """General LTLf (strong X, weak WX, U R W F G F[<=k] -> <->): DFA accepts iff eval_finite."""

@@ -22,10 +22,21 @@ from typing import Any, Iterable, Sequence
 
 import numpy as np
 
+from .diagnostics import SciltlError
+
 Letter = int | Iterable[str]
 
 # The explicit DFA has 2**P columns; past this many propositions it does not fit in memory.
 EXPLICIT_MAX_PROPS = 20
+# And at most this many table entries (int32: 512 MiB), whatever the split into states x letters.
+EXPLICIT_MAX_ENTRIES = 1 << 27
+
+
+def check_table_size(n_states: int, n_props: int) -> None:
+    """Refuse, with a user-facing error, an explicit table too large for memory."""
+    if n_props > EXPLICIT_MAX_PROPS or n_states << n_props > EXPLICIT_MAX_ENTRIES:
+        raise SciltlError(f"the explicit DFA would have {n_states} states x 2**{n_props} letters, "
+                          f"too large for memory; abstract the formula to fewer propositions")
 
 
 @dataclass
@@ -107,6 +118,7 @@ class DFA:
             raise ValueError(f"with_props drops propositions {sorted(missing)}")
         if props == self.props:
             return self
+        check_table_size(self.n_states, len(props))
         ms = np.arange(1 << len(props), dtype=np.int64)
         old = np.zeros_like(ms)
         for i, p in enumerate(self.props):
@@ -254,6 +266,8 @@ def product(a: DFA, b: DFA, op: str) -> DFA:
         rows = []
         i = 0
         while i < len(order):
+            if not i & 255:
+                check_table_size(len(order), len(a.props))
             p, q = order[i]
             codes = a.delta[p].astype(np.int64) * nb + b.delta[q]
             uniq, inv = np.unique(codes, return_inverse=True)
@@ -378,8 +392,7 @@ class SymbolicDFA:
     def to_arrays(self) -> tuple[np.ndarray, np.ndarray]:
         """Explicit ``(delta, accepting)``; only sensible for a modest number of propositions."""
         n = len(self.props)
-        if n > EXPLICIT_MAX_PROPS:
-            raise ValueError(f"{n} propositions: 2**{n} letters is too many for an explicit DFA")
+        check_table_size(self.n_states, n)
         L = 1 << n
         delta = np.full((self.n_states, L), -1, dtype=np.int32)
         # Group the cubes by care mask: all cubes of one mask cover the same free-bit subsets, so

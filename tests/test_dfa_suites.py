@@ -63,6 +63,8 @@ def compare(f: Formula, budget: float, max_props: int | None = None) -> tuple[st
         who = "MONA" if "MONA" in msg else "native"
         if "timeout" in msg or "did not finish" in msg:
             return "skipped", f"{who} over {budget:g} s", times
+        if "too large for memory" in msg:
+            return "skipped", "explicit table over 2**27 entries", times
         if "failed" in msg:
             return "skipped", f"MONA crashed ({msg.split(':', 1)[1].strip()[:40]})", times
         return "skipped", f"{who}: {msg[:60]}", times

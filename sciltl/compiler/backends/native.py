@@ -393,7 +393,8 @@ def build_dfa(formula: Formula, props: Sequence[str], timeout: float | None = 30
 
     def go(f: Formula) -> DFA:
         if isinstance(f, Not) and not is_temporal_free(f):
-            return product(go(f.arg), go(f.arg), "not")
+            a = go(f.arg)
+            return product(a, a, "not")
         if type(f) in _OPS and not is_temporal_free(f):
             a, b = align(go(f.left), go(f.right))
             return product(a, b, _OPS[type(f)])

@@ -123,24 +123,134 @@ def _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched):
 
 
 @njit(cache=True)
-def _bupdate(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, Ot,
-             acc, inset, touched, didx, dp, doff):
-    """Exact posterior of the belief at ``b[boff:boff+blen]`` after ``(a, o)``, written at
-    ``d[doff:]``; returns its support size, 0 when ``o`` has probability 0."""
-    nt = _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched)
-    tot = 0.0
+def _scatter_ell(bidx, bp, boff, blen, scale, a, E_idx, E_p, E_lo, E_hi, acc):
+    """``acc += Σ_s scale·b(s) T(s, a, ·)`` over padded rows; returns the range of
+    successors touched and the number of entries read."""
+    lo = acc.shape[0]
+    hi = -1
+    K = E_idx.shape[2]
+    Ei = E_idx[a]
+    Ep = E_p[a]
+    rl = E_lo[a]
+    rh = E_hi[a]
+    for k in range(blen):
+        s = np.uint32(bidx[boff + k])
+        p = bp[boff + k] * scale
+        for i in range(K):
+            acc[Ei[s, i]] += p * Ep[s, i]
+        lo = min(lo, rl[s])
+        hi = max(hi, rh[s])
+    return lo, hi, K * blen
+
+
+@njit(cache=True)
+def _scatter_csr(bidx, bp, boff, blen, scale, a, T_ptr, T_idx, T_p, acc):
+    """As ``_scatter_ell``, over the CSR rows."""
+    lo = acc.shape[0]
+    hi = -1
+    ne = 0
+    for k in range(blen):
+        s = bidx[boff + k]
+        p = bp[boff + k] * scale
+        e0 = T_ptr[a, s]
+        e1 = T_ptr[a, s + 1]
+        ne += e1 - e0
+        for e in range(e0, e1):
+            j = T_idx[e]
+            acc[j] += p * T_p[e]
+            lo = min(lo, j)
+            hi = max(hi, j)
+    return lo, hi, ne
+
+
+@njit(cache=True)
+def _harvest_range(lo, hi, Ow, acc, didx, dp, doff):
+    """Read the merged successors back from ``acc[lo:hi+1]`` (and zero it), weighted by the
+    observation likelihoods ``Ow``: the positive ones go to ``d[doff:]`` in index order."""
     n = 0
-    for k in range(nt):
-        j = touched[k]
-        v = acc[j] * Ot[a, o, j]
+    tot = 0.0
+    vmax = 0.0
+    vmin = np.inf
+    for j in range(lo, hi + 1):
+        v = acc[j] * Ow[j]
         acc[j] = 0.0
-        inset[j] = 0
-        didx[doff + n] = j     # branch-free as in _scatter (room: doff + n < len(didx))
+        didx[doff + n] = j     # branch-free (room: doff + n < len(didx))
         dp[doff + n] = v
         n += v > 0.0
         tot += v
+        vmax = max(vmax, v)
+        vmin = min(vmin, v if v > 0.0 else np.inf)
+    return n, tot, vmax, vmin
+
+
+@njit(cache=True)
+def _harvest_edges(bidx, boff, blen, a, T_ptr, T_idx, Ow, acc, didx, dp, doff):
+    """As ``_harvest_range``, finding the successors by walking the edges again (for a wide
+    range); they come in the order first reached."""
+    n = 0
+    tot = 0.0
+    vmax = 0.0
+    vmin = np.inf
+    for k in range(blen):
+        s = bidx[boff + k]
+        for e in range(T_ptr[a, s], T_ptr[a, s + 1]):
+            j = T_idx[e]
+            w = acc[j]
+            if w != 0.0:
+                acc[j] = 0.0
+                v = w * Ow[j]
+                didx[doff + n] = j
+                dp[doff + n] = v
+                n += v > 0.0
+                tot += v
+                vmax = max(vmax, v)
+                vmin = min(vmin, v if v > 0.0 else np.inf)
+    return n, tot, vmax, vmin
+
+
+@njit(cache=True)
+def _update(bidx, bp, boff, blen, scale, a, o, T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell,
+            Ot, o_act, acc, didx, dp, doff):
+    """One pass of the exact belief update: ``v(j) = O(a, j, o) · Σ_s scale·b(s) T(s, a, j)``
+    for the states ``j`` with ``v(j) > 0``, written unnormalized at ``d[doff:]``.
+
+    Returns ``(n, tot, vmax, vmin)``: the support size, ``Σ_j v(j)`` and the largest and
+    smallest ``v(j)``, so the caller can normalize or judge labels by ``v / tot``; ``n = 0``
+    when ``o`` has probability 0. The belief passed in may itself be unnormalized: ``scale``
+    (the reciprocal of its total) is applied once per support state.
+
+    Successors are merged in the dense ``acc`` (all zero between calls). Scattering only adds
+    into ``acc`` and widens the range of successors touched (from each row's precomputed
+    lowest and highest successor); the merged entries are then read back by scanning that
+    range when it is compact (the common case: states whose variables are close have close
+    indices), else by walking the edges again. No touched list, no sort, one store per edge.
+    With ``ell`` the rows are padded to one length (``E_*``; a pad adds ``+0.0`` to a real
+    successor of its row, which changes nothing), so the inner loop has a fixed trip count
+    and no row pointers to load; otherwise the CSR arrays ``T_*`` are read. Both give the
+    same sums in the same order. The pieces are separate functions: with both read-backs in
+    one body the compiler made the common one half as fast."""
+    if ell:
+        lo, hi, ne = _scatter_ell(bidx, bp, boff, blen, scale, a, E_idx, E_p, E_lo, E_hi, acc)
+    else:
+        lo, hi, ne = _scatter_csr(bidx, bp, boff, blen, scale, a, T_ptr, T_idx, T_p, acc)
+    Ow = Ot[o_act[a], o]
+    if hi - lo < 2 * ne + 64:
+        n, tot, vmax, vmin = _harvest_range(lo, hi, Ow, acc, didx, dp, doff)
+    else:
+        n, tot, vmax, vmin = _harvest_edges(bidx, boff, blen, a, T_ptr, T_idx, Ow, acc, didx,
+                                            dp, doff)
     if not tot > 0.0:
-        return 0
+        n = 0
+    return n, tot, vmax, vmin
+
+
+@njit(cache=True)
+def _bupdate(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell, Ot,
+             o_act, acc, didx, dp, doff):
+    """Exact posterior of the (normalized) belief at ``b[boff:boff+blen]`` after ``(a, o)``,
+    normalized at ``d[doff:]``; returns its support size, 0 when ``o`` has probability 0."""
+    n, tot, vmax, vmin = _update(bidx, bp, boff, blen, 1.0, a, o, T_ptr, T_idx, T_p, E_idx,
+                                 E_p, E_lo, E_hi, ell, Ot, o_act, acc, didx, dp, doff)
     for k in range(n):
         dp[doff + k] = dp[doff + k] / tot
     return n
@@ -205,18 +315,24 @@ def _run_programs(prog_op, prog_arg, prop_start, truth, stack):
 
 
 @njit(cache=True)
-def _letter(bidx, bp, boff, blen, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c,
-            atom_size, atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps,
-            val, cnt, truth, stack):
-    """The DFA letter of the belief at ``b[boff:boff+blen]``.
+def _letter(bidx, bp, boff, blen, tot, vmax, vmin, have_ext, inv_ptr, inv_atom, inv_coef,
+            atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, prog_op, prog_arg,
+            prop_start, prop_atom, simple, eps, val, cnt, truth, stack):
+    """The DFA letter of the belief ``b[boff:boff+blen] / tot`` (``tot = 1`` for a normalized
+    one: the values are then exactly those of the plain sums).
 
-    Extreme atoms over every state (``‖b‖∞`` and the like, ``atom_all``) take one tight
-    max/min over the support; the others go through the inverted index (which leaves those
-    out), so a support state costs only the atoms that really single it out."""
+    Extreme atoms over every state (``‖b‖∞`` and the like, ``atom_all``) take the support's
+    max/min, which the caller may pass (``have_ext``, from the update that produced the
+    belief) or which one tight pass finds; the others go through the inverted index (which
+    leaves those out), so a support state costs only the atoms that really single it out.
+    An atom's value is its sum or extreme over the unnormalized entries, divided by ``tot``
+    once (for extremes that is exactly the extreme of the quotients)."""
     na = atom_kind.shape[0]
-    gmax = -1.0
-    gmin = 2.0
-    if any_all:
+    gmax = vmax
+    gmin = vmin
+    if any_all and not have_ext:
+        gmax = -1.0
+        gmin = np.inf
         for k in range(blen):
             p = bp[boff + k]
             gmax = max(gmax, p)
@@ -233,27 +349,28 @@ def _letter(bidx, bp, boff, blen, inv_ptr, inv_atom, inv_coef, atom_kind, atom_o
             elif k == 1:
                 val[i] = -1.0    # below every probability
             else:
-                val[i] = 2.0     # above every probability
-    for k in range(blen):
-        s = bidx[boff + k]
-        e0 = inv_ptr[s]
-        e1 = inv_ptr[s + 1]
-        if e0 == e1:
-            continue
-        p = bp[boff + k]
-        for e in range(e0, e1):
-            i = inv_atom[e]
-            kd = atom_kind[i]
-            if kd == 0:
-                val[i] += inv_coef[e] * p
-            elif kd == 1:
-                cnt[i] += 1
-                if p > val[i]:
-                    val[i] = p
-            else:
-                cnt[i] += 1
-                if p < val[i]:
-                    val[i] = p
+                val[i] = np.inf  # above every probability
+    if inv_atom.shape[0] > 0:
+        for k in range(blen):
+            s = bidx[boff + k]
+            e0 = inv_ptr[s]
+            e1 = inv_ptr[s + 1]
+            if e0 == e1:
+                continue
+            p = bp[boff + k]
+            for e in range(e0, e1):
+                i = inv_atom[e]
+                kd = atom_kind[i]
+                if kd == 0:
+                    val[i] += inv_coef[e] * p
+                elif kd == 1:
+                    cnt[i] += 1
+                    if p > val[i]:
+                        val[i] = p
+                else:
+                    cnt[i] += 1
+                    if p < val[i]:
+                        val[i] = p
     for i in range(na):
         v = val[i]
         kd = atom_kind[i]
@@ -263,6 +380,8 @@ def _letter(bidx, bp, boff, blen, inv_ptr, inv_atom, inv_coef, atom_kind, atom_o
                 v = max(v, 0.0) if kd == 1 else 0.0
             elif cnt[i] == 0:
                 v = 0.0
+        if tot != 1.0:
+            v = v / tot
         truth[i] = _holds(atom_op[i], v, atom_c[i], eps)
     if simple:
         m = 0
@@ -336,9 +455,9 @@ def _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
         if has_avail and ok[a] == 0:
             continue
         n = _predict(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched, pidx, pp)
-        m = _letter(pidx, pp, 0, n, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c,
-                    atom_size, atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple,
-                    eps, val, cnt, truth, stack)
+        m = _letter(pidx, pp, 0, n, 1.0, 0.0, 0.0, False, inv_ptr, inv_atom, inv_coef,
+                    atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, prog_op, prog_arg,
+                    prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
         d = dist[delta[q, m]]
         if d < best:
             best = d
@@ -351,7 +470,8 @@ def _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
 
 @njit(cache=True)
 def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps,
-             T_ptr, T_idx, T_p, O, Ot, avail, has_avail,
+             T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell, O, Ot, o_act, avail,
+             has_avail,
              inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all,
              any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps,
              delta, accepting, trap, dist,
@@ -361,10 +481,16 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps,
 
     Policies: ``0`` uniform over the allowed actions; ``1`` the greedy choice of ``_greedy``
     with probability ``1 - geps``, uniform otherwise. Everything is passed as plain arrays:
-    tuples of arrays cost reference counting at every call, which showed in profiles."""
+    tuples of arrays cost reference counting at every call, which showed in profiles.
+
+    The rollout's beliefs stay unnormalized (the update's total is carried along and folded
+    into the next update, once per support state), and their labels come from the update's
+    own max/min: one pass over the successors per step, plus the inverted index for the
+    atoms that need it."""
     S = acc.shape[0]
     A = ok.shape[0]
     buf = 0
+    scale = 1.0
     while depth < dmax:
         nok = A
         if has_avail:
@@ -389,13 +515,24 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps,
         s2 = _sample_T(s, a, T_ptr, T_idx, T_p, st)
         o = _sample_O(a, s2, O, st)
         doff = buf * S
-        n = _bupdate(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, Ot,
-                     acc, inset, touched, rb_idx, rb_p, doff)
+        # _update's steps, written out: through the extra call this loop ran at half speed
+        if ell:
+            lo, hi, ne = _scatter_ell(bidx, bp, boff, blen, scale, a, E_idx, E_p, E_lo, E_hi,
+                                      acc)
+        else:
+            lo, hi, ne = _scatter_csr(bidx, bp, boff, blen, scale, a, T_ptr, T_idx, T_p, acc)
+        if hi - lo < 2 * ne + 64:
+            n, tot, vmax, vmin = _harvest_range(lo, hi, Ot[o_act[a], o], acc, rb_idx, rb_p, doff)
+        else:
+            n, tot, vmax, vmin = _harvest_edges(bidx, boff, blen, a, T_ptr, T_idx,
+                                                Ot[o_act[a], o], acc, rb_idx, rb_p, doff)
+        if not tot > 0.0:
+            n = 0
         if n == 0:
             return 0.0
-        m = _letter(rb_idx, rb_p, doff, n, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op,
-                    atom_c, atom_size, atom_all, any_all, prog_op, prog_arg, prop_start,
-                    prop_atom, simple, eps, val, cnt, truth, stack)
+        m = _letter(rb_idx, rb_p, doff, n, tot, vmax, vmin, True, inv_ptr, inv_atom, inv_coef,
+                    atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, prog_op, prog_arg,
+                    prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
         q = delta[q, m]
         if accepting[q]:
             return 1.0
@@ -405,6 +542,12 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps,
         bp = rb_p
         boff = doff
         blen = n
+        scale = 1.0 / tot
+        if policy == 1:
+            # the greedy choice predicts from a normalized belief
+            for k in range(n):
+                rb_p[doff + k] = rb_p[doff + k] * scale
+            scale = 1.0
         buf = 1 - buf
         s = s2
         depth += 1
@@ -417,7 +560,7 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps,
 @njit(cache=True)
 def _new_root(q, n, model, dfa, scr, tree):
     """Node 0 of an empty tree, whose belief the caller has written at the start of the pool."""
-    T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
+    T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell, O, Ot, o_act, avail, has_avail = model
     delta, accepting, trap, dist = dfa
     node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
         act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
@@ -462,7 +605,7 @@ def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path
 
     Stops early, before a simulation, when the node arrays or the belief pool could overflow
     during it; the caller grows them and calls again. The tuples are unpacked once, here."""
-    T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
+    T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell, O, Ot, o_act, avail, has_avail = model
     inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, \
         prog_op, prog_arg, prop_start, prop_atom, simple = lab
     delta, accepting, trap, dist = dfa
@@ -549,14 +692,15 @@ def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path
             ctr[0] += 1
             boff = ctr[1]
             n = _bupdate(pool_idx, pool_p, node_boff[node], node_blen[node], a, o,
-                         T_ptr, T_idx, T_p, Ot, acc, inset, touched, pool_idx, pool_p, boff)
+                         T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell, Ot, o_act, acc,
+                         pool_idx, pool_p, boff)
             ctr[1] += n
             q = node_q[node]
             if n > 0:
-                q = delta[q, _letter(pool_idx, pool_p, boff, n, inv_ptr, inv_atom, inv_coef,
-                                     atom_kind, atom_op, atom_c, atom_size, atom_all, any_all,
-                                     prog_op, prog_arg, prop_start, prop_atom, simple, eps,
-                                     val, cnt, truth, stack)]
+                q = delta[q, _letter(pool_idx, pool_p, boff, n, 1.0, 0.0, 0.0, False, inv_ptr,
+                                     inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
+                                     atom_all, any_all, prog_op, prog_arg, prop_start,
+                                     prop_atom, simple, eps, val, cnt, truth, stack)]
             node_q[child] = q
             node_N[child] = 1
             node_obs[child] = o
@@ -580,7 +724,8 @@ def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path
                 R = 1.0
             elif stc == ST_RUNNING:
                 R = _rollout(s2, pool_idx, pool_p, boff, n, q, depth, dmax, policy, geps,
-                             T_ptr, T_idx, T_p, O, Ot, avail, has_avail,
+                             T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell, O, Ot, o_act, avail,
+                             has_avail,
                              inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
                              atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple,
                              eps, delta, accepting, trap, dist,
@@ -599,7 +744,7 @@ def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path
 @njit(cache=True)
 def _rollouts(n, s, bidx, bp, blen, q, dmax, policy, geps, model, lab, eps, dfa, scr, st):
     """Sum of the returns of ``n`` rollouts from one belief (a hook for tests and tuning)."""
-    T_ptr, T_idx, T_p, O, Ot, avail, has_avail = model
+    T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell, O, Ot, o_act, avail, has_avail = model
     inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, \
         prog_op, prog_arg, prop_start, prop_atom, simple = lab
     delta, accepting, trap, dist = dfa
@@ -607,7 +752,8 @@ def _rollouts(n, s, bidx, bp, blen, q, dmax, policy, geps, model, lab, eps, dfa,
     tot = 0.0
     for _ in range(n):
         tot += _rollout(s, bidx, bp, 0, blen, q, 0, dmax, policy, geps,
-                        T_ptr, T_idx, T_p, O, Ot, avail, has_avail,
+                        T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell, O, Ot, o_act, avail,
+                        has_avail,
                         inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
                         atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple,
                         eps, delta, accepting, trap, dist,
@@ -683,14 +829,56 @@ def model_arrays(model: Model) -> tuple:
     T_p = np.concatenate([np.asarray(x, dtype=np.float64) for x in model.T_probs]) \
         if A else np.zeros(0)
     O = np.ascontiguousarray(model.O, dtype=np.float64)
-    Ot = np.ascontiguousarray(O.transpose(0, 2, 1))   # O[a, :, o] contiguous for updates
+    # O[a, :, o] contiguous for updates, one copy per distinct observation matrix (a model
+    # whose sensor ignores the action, like the drone's, keeps one: a fifth of the memory).
+    o_act = np.zeros(A, np.int64)
+    keep: list[int] = []
+    for a in range(A):
+        for i, b in enumerate(keep):
+            if np.array_equal(O[a], O[b]):
+                o_act[a] = i
+                break
+        else:
+            o_act[a] = len(keep)
+            keep.append(a)
+    Ot = np.ascontiguousarray(O[keep].transpose(0, 2, 1)) if keep else np.zeros((0, 0, 0))
     if model.available is None:
         avail = np.ones((1, 1), dtype=np.uint8)
         has = False
     else:
         avail = np.ascontiguousarray(np.asarray(model.available, dtype=np.uint8))
         has = True
-    return (T_ptr, T_idx, T_p, O, Ot, avail, has)
+    E_idx, E_p, E_lo, E_hi, ell = _padded(T_ptr, T_idx, T_p, A, S)
+    return (T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell, O, Ot, o_act, avail, has)
+
+
+def _padded(T_ptr: np.ndarray, T_idx: np.ndarray, T_p: np.ndarray, A: int, S: int) -> tuple:
+    """The transitions with every row padded to the longest one (ELL layout), with each row's
+    lowest and highest successor, when padding costs at most half again the entries; else
+    empty arrays and ``ell = False``. A pad repeats the row's first successor with
+    probability 0 (a row without successors is padded with state 0: nothing reaches it with
+    positive mass)."""
+    deg = np.diff(T_ptr, axis=1) if A else np.zeros((0, S), np.int64)
+    K = int(deg.max()) if deg.size else 0
+    nnz = int(deg.sum())
+    if K == 0 or A * S * K > 1.5 * nnz + 64 or S >= 2 ** 31:
+        return (np.zeros((1, 1, 1), np.uint32), np.zeros((1, 1, 1)), np.zeros((1, 1), np.int64),
+                np.zeros((1, 1), np.int64), False)
+    start = T_ptr[:, :S]
+    slot = np.arange(K)
+    real = slot[None, None, :] < deg[:, :, None]
+    pos = start[:, :, None] + np.where(real, slot[None, None, :], 0)
+    pos = np.minimum(pos, max(len(T_idx) - 1, 0))
+    first = T_idx[pos] if len(T_idx) else np.zeros(pos.shape, np.int32)
+    E_idx = np.where(real | (deg[:, :, None] > 0), first, 0).astype(np.uint32)
+    E_p = np.where(real, T_p[pos] if len(T_p) else 0.0, 0.0).astype(np.float64)
+    succ = E_idx.astype(np.int64)
+    E_lo = np.where(real, succ, S).min(axis=2)
+    E_hi = np.where(real, succ, -1).max(axis=2)
+    # Rows without successors leave the range as it is.
+    E_lo[deg == 0] = S
+    E_hi[deg == 0] = -1
+    return (np.ascontiguousarray(E_idx), np.ascontiguousarray(E_p), E_lo, E_hi, True)
 
 
 def labeling_arrays(cl: CompiledLabeling) -> tuple:
@@ -923,12 +1111,13 @@ class MCTSEngine:
 def compiled_update(model: Model, b: SparseBelief, a: int, o: int,
                     arrays: tuple | None = None) -> SparseBelief | None:
     """The engine's own posterior (None for an impossible observation)."""
-    T_ptr, T_idx, T_p, O, Ot, avail, has = arrays or model_arrays(model)
+    T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell, O, Ot, o_act, avail, has = \
+        arrays or model_arrays(model)
     S = model.n_states
-    acc, inset, touched = np.zeros(S), np.zeros(S, np.uint8), np.zeros(S + 1, np.int32)
+    acc = np.zeros(S)
     didx, dp = np.zeros(S, np.int32), np.zeros(S)
-    n = _bupdate(b.idx.astype(np.int32), b.p, 0, b.support_size, a, o, T_ptr, T_idx, T_p, Ot,
-                 acc, inset, touched, didx, dp, 0)
+    n = _bupdate(b.idx.astype(np.int32), b.p, 0, b.support_size, a, o, T_ptr, T_idx, T_p,
+                 E_idx, E_p, E_lo, E_hi, ell, Ot, o_act, acc, didx, dp, 0)
     if n == 0:
         return None
     order = np.argsort(didx[:n])
@@ -938,5 +1127,6 @@ def compiled_update(model: Model, b: SparseBelief, a: int, o: int,
 def compiled_letter(cl: CompiledLabeling, b: SparseBelief) -> int:
     """The engine's letter of ``b``."""
     scr = _scratch(cl.n_states, 1, cl)
-    return int(_letter(b.idx.astype(np.int32), b.p, 0, b.support_size, *labeling_arrays(cl),
+    return int(_letter(b.idx.astype(np.int32), b.p, 0, b.support_size, 1.0, 0.0, 0.0, False,
+                       *labeling_arrays(cl),
                        cl.eps, scr[5], scr[6], scr[7], scr[8]))

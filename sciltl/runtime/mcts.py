@@ -208,7 +208,7 @@ def _harvest_edges(bidx, boff, blen, a, T_ptr, T_idx, Ow, acc, didx, dp, doff):
     return n, tot, vmax, vmin
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _update(bidx, bp, boff, blen, scale, a, o, T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell,
             Ot, o_act, acc, didx, dp, doff):
     """One pass of the exact belief update: ``v(j) = O(a, j, o) · Σ_s scale·b(s) T(s, a, j)``
@@ -244,7 +244,7 @@ def _update(bidx, bp, boff, blen, scale, a, o, T_ptr, T_idx, T_p, E_idx, E_p, E_
     return n, tot, vmax, vmin
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _bupdate(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_hi, ell, Ot,
              o_act, acc, didx, dp, doff):
     """Exact posterior of the (normalized) belief at ``b[boff:boff+blen]`` after ``(a, o)``,
@@ -314,7 +314,7 @@ def _run_programs(prog_op, prog_arg, prop_start, truth, stack):
     return m
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _letter(bidx, bp, boff, blen, tot, vmax, vmin, have_ext, inv_ptr, inv_atom, inv_coef,
             atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, prog_op, prog_arg,
             prop_start, prop_atom, simple, eps, val, cnt, truth, stack):

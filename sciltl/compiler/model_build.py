@@ -418,43 +418,56 @@ class _Builder:
             raise self.ev.err(f"{n} variables are assigned: give a tuple of {n} values", node)
         return list(v.data)
 
-    def _candidates(self, st: A.Assign, live: np.ndarray, a: str):
-        n = len(st.targets)
-        ch = st.choice
+    def _weights(self, ch, sc: Scope, live: np.ndarray, ctx: str, value, where=None):
+        """``(weight, value, node)`` per alternative of a uniform or weighted choice, with its
+        probabilities checked in every live state; ``where`` filters candidate values."""
         if isinstance(ch, A.UniformChoice):
             items = []
             for val_e, cond_e in ch.items:
-                vals = self._split(self.ev.ev(val_e, self.sc), n, val_e)
+                v = value(val_e)
                 mask = np.ones(self.n, dtype=bool)
                 if cond_e is not None:
-                    mask = mask & self._bool_mask(cond_e, self.sc, "the condition of a candidate")
+                    mask = mask & self._bool_mask(cond_e, sc, "the condition of a candidate")
                 if ch.where is not None:
-                    psc = replace(self.sc, primed=dict(zip(st.targets, vals)),
-                                  where="the `where` of a choice")
-                    mask = mask & self._bool_mask(ch.where, psc, "the `where` of a choice")
-                items.append((mask, vals, val_e))
+                    if where is None:
+                        raise self.ev.err("`where` filters next values; for observations use "
+                                          "`o if condition` items", ch.where)
+                    mask = mask & where(v)
+                items.append((mask, v, val_e))
             count = sum(m.astype(np.int64) for m, _, _ in items)
             bad = (count == 0) & live
             if bad.any() and not self.probe:
                 k = int(np.flatnonzero(bad)[0])
-                raise self.ev.err(f"no candidate of this choice is left under `{a}` in state "
+                raise self.ev.err(f"no candidate of this choice is left {ctx} in state "
                                   f"{self.space.name(k)}", ch)
             safe = np.maximum(count, 1)
-            return [(m / safe, vals, node) for m, vals, node in items]
-        if isinstance(ch, A.WeightedChoice):
-            items, total = [], np.zeros(self.n)
-            for pe, val_e in ch.entries:
-                p = self._numbers(pe, self.sc, "a probability")
-                neg = (p < 0) & live
-                if neg.any():
-                    k = int(np.flatnonzero(neg)[0])
-                    raise self.ev.err(f"negative probability {p[k]:g} under `{a}` in state "
-                                      f"{self.space.name(k)}", pe)
-                total = total + p
-                items.append((p, self._split(self.ev.ev(val_e, self.sc), n, val_e), val_e))
-            self._check_sum(total, live, ch, f"this choice under `{a}`")
-            return items
-        return [(np.ones(self.n), self._split(self.ev.ev(ch, self.sc), n, ch), ch)]
+            return [(m / safe, v, node) for m, v, node in items]
+        items, total = [], np.zeros(self.n)
+        for pe, val_e in ch.entries:
+            p = self._numbers(pe, sc, "a probability")
+            neg = (p < 0) & live
+            if neg.any():
+                k = int(np.flatnonzero(neg)[0])
+                raise self.ev.err(f"negative probability {p[k]:g} {ctx} in state "
+                                  f"{self.space.name(k)}", pe)
+            total = total + p
+            items.append((p, value(val_e), val_e))
+        self._check_sum(total, live, ch, f"this choice {ctx}")
+        return items
+
+    def _candidates(self, st: A.Assign, live: np.ndarray, a: str):
+        n = len(st.targets)
+        ch = st.choice
+        if not isinstance(ch, (A.UniformChoice, A.WeightedChoice)):
+            return [(np.ones(self.n), self._split(self.ev.ev(ch, self.sc), n, ch), ch)]
+
+        def where(vals: list[V]) -> np.ndarray:
+            psc = replace(self.sc, primed=dict(zip(st.targets, vals)),
+                          where="the `where` of a choice")
+            return self._bool_mask(ch.where, psc, "the `where` of a choice")
+
+        return self._weights(ch, self.sc, live, f"under `{a}`",
+                             lambda e: self._split(self.ev.ev(e, self.sc), n, e), where)
 
     def _const_matrix(self, t: A.Table, n_cols: int, cols: str) -> np.ndarray:
         S = self.space.n_total
@@ -547,43 +560,15 @@ class _Builder:
         Z = len(self.sk.observations)
         dist = np.zeros((self.n, Z))
         rows = np.arange(self.n)
-
-        def onehot(v: V, node, weight) -> None:
+        if isinstance(ch, (A.UniformChoice, A.WeightedChoice)):
+            alts = self._weights(ch, sc, live, f"(an observation after `{a}`)",
+                                 lambda e: self.ev.ev(e, sc))
+        else:
+            alts = [(np.ones(self.n), self.ev.ev(ch, sc), ch)]
+        for weight, v, node in alts:
             self.ev.expect(v, ("obs",), node, "an observation outcome")
             idx = np.broadcast_to(np.asarray(v.data, dtype=np.int64), (self.n,))
             np.add.at(dist, (rows, idx), weight)
-
-        if isinstance(ch, A.UniformChoice):
-            items = []
-            for val_e, cond_e in ch.items:
-                m = np.ones(self.n, dtype=bool) if cond_e is None else \
-                    self._bool_mask(cond_e, sc, "the condition of a candidate")
-                items.append((self.ev.ev(val_e, sc), m, val_e))
-            if ch.where is not None:
-                raise self.ev.err("`where` filters next values; for observations use `o if "
-                                  "condition` items", ch.where)
-            count = sum(m.astype(np.int64) for _, m, _ in items)
-            bad = (count == 0) & live
-            if bad.any() and not self.probe:
-                k = int(np.flatnonzero(bad)[0])
-                raise self.ev.err(f"no observation of this choice is left in state "
-                                  f"{self.space.name(k)}", ch)
-            for v, m, node in items:
-                onehot(v, node, m / np.maximum(count, 1))
-        elif isinstance(ch, A.WeightedChoice):
-            total = np.zeros(self.n)
-            for pe, val_e in ch.entries:
-                p = self._numbers(pe, sc, "a probability")
-                neg = (p < 0) & live
-                if neg.any():
-                    k = int(np.flatnonzero(neg)[0])
-                    raise self.ev.err(f"negative probability {p[k]:g} in state "
-                                      f"{self.space.name(k)}", pe)
-                total = total + p
-                onehot(self.ev.ev(val_e, sc), val_e, p)
-            self._check_sum(total, live, ch, "this observation")
-        else:
-            onehot(self.ev.ev(ch, sc), ch, np.ones(self.n))
         return dist
 
 

@@ -123,3 +123,28 @@ def test_run_rejects_an_impossible_observation(tmp_path, monkeypatch, capsys):
     out = capsys.readouterr()
     assert out.out.split() == ["look"]
     assert "blocked" in out.err and "Traceback" not in out.err
+
+
+def test_python_api_compiles_text_and_runs_traces():
+    from sciltl.compiler.frontend import compile_text
+    src = (EXAMPLES / "drone.sciltl").read_text()
+    for backend in ("native", "mona"):
+        import shutil
+        if backend == "mona" and not shutil.which("mona"):
+            continue
+        c = compile_text(src, backend=backend)
+        assert c.name == "mission" and c.dfa.props == ("located", "landed")
+        assert c.accepts([set(), {"located"}, {"landed"}])
+        assert not c.accepts([{"landed"}, {"located"}])          # landed first: the trap
+        assert c.run([{"landed"}])[-1] == c.dfa.trap
+        assert not c.accepts([{"located"}])                       # not landed yet
+
+
+def test_observation_choice_errors_name_the_action(tmp_path, capsys):
+    f = tmp_path / "o.sciltl"
+    f.write_text("pomdp m { var x : 0..1; action look { } observations a, c;\n"
+                 "  observe { otherwise => {0.7: a, 0.2: c}; } }\nspec s := F P(x == 1) > 0.5;\n")
+    assert main(["check", str(f)]) == 1
+    err = capsys.readouterr().err
+    assert err.startswith(f"{f}:2:26: error: the probabilities of this choice (an observation "
+                          f"after `look`) sum to 0.9, not 1, in state (x=0)")

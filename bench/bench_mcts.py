@@ -1,16 +1,22 @@
 """MCTS throughput on the drone model (4×4, 8×8, 16×16) and the paper's 100-run experiment.
 
-    python bench/bench_mcts.py                    # throughput + the 100-run experiment
-    python bench/bench_mcts.py --case-study       # also every SEMANTICS §9 reading
+    python bench/bench_mcts.py                    # throughput, POMCP peer, the 100-run experiment
+    python bench/bench_mcts.py --baseline OLD.py  # also an older mcts.py, side by side
+    python bench/bench_mcts.py --case-study       # the experiment under every SEMANTICS §9 reading
     python bench/bench_mcts.py --json out.json    # machine-readable results as well
 
-Throughput is measured from the prior belief (a fresh tree per decision, 2000 simulations,
-d_max = 20, one core), best of several repetitions after a warm-up that compiles or loads the
-numba code. pomdp_py's POMCP is timed on the 4×4 model when pomdp_py is importable.
+Everything goes through the real pipeline: ``examples/drone.sciltl`` compiled with ``--set N=…``
+(model, DFA, lowered labeling), not the test fixture. Throughput is measured from the prior
+belief (a fresh tree per decision, 2000 simulations, d_max = 20, one core), as simulations per
+CPU second (``time.process_time``: on a shared machine that is what one core gives), best of
+several repetitions after a warm-up that compiles or loads the numba code; wall-clock rates are
+printed too. pomdp_py's POMCP (``bench/peer_pomcp.py``) is timed on the 4×4 model in the same
+run when pomdp_py is importable.
 """
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
 import sys
@@ -18,88 +24,155 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path[:0] = [str(ROOT), str(ROOT / "tests")]
+sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 
-from drone_fixture import drone  # noqa: E402
+from sciltl.compiler.frontend import compile_file  # noqa: E402
+from sciltl.compiler.labeling import lower  # noqa: E402
 from sciltl.runtime.controller import MCTSSettings  # noqa: E402
 from sciltl.runtime.episodes import format_summary, run_experiment  # noqa: E402
 from sciltl.runtime.labeling_eval import compile_labeling  # noqa: E402
-from sciltl.runtime.mcts import MCTSEngine  # noqa: E402
+from sciltl.runtime import mcts as mcts_now  # noqa: E402
 from sciltl.runtime.product import initial_state  # noqa: E402
+
+SPEC = ROOT / "examples" / "drone.sciltl"
+_BUILT: dict = {}
+
+
+def build(N: int, stay: bool = False, diag: bool = True):
+    """``(model, compiled labeling, dfa, compile seconds)`` of the drone from its spec file."""
+    key = (N, stay, diag)
+    if key not in _BUILT:
+        t0 = time.perf_counter()
+        c = compile_file(SPEC, sets={"N": str(N), "STAY": str(stay).lower(),
+                                     "DIAG": str(diag).lower()})
+        m = c.program.model
+        cl = compile_labeling(lower(c.abstraction), m.n_states)
+        _BUILT[key] = (m, cl, c.dfa, time.perf_counter() - t0)
+    return _BUILT[key]
+
+
+def load_engine_module(path: str):
+    """An older ``mcts.py`` loaded beside the current one (as ``sciltl.runtime.<stem>``)."""
+    name = "sciltl.runtime." + Path(path).stem
+    spec = importlib.util.spec_from_file_location(name, path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[name] = mod
+    spec.loader.exec_module(mod)
+    return mod
 
 
 def throughput(N: int, sims: int = 2000, depth: int = 20, reps: int = 7,
-               rollout: str = "uniform") -> dict:
-    m, lab, d = drone(N)
-    cl = compile_labeling(lab, m.n_states)
+               rollout: str = "uniform", modules: dict | None = None) -> dict:
+    """Simulations per second for each engine module, repetitions interleaved."""
+    modules = modules or {"now": mcts_now}
+    m, cl, d, _ = build(N)
     x = initial_state(m, cl, d)
-    eng = MCTSEngine(m, cl, d, depth=depth, seed=0, rollout=rollout, capacity=2 * sims + 16)
-    eng.reset(x.belief, x.q)
-    eng.search(200)    # warm-up: numba compile or cache load
-    rates = []
-    for r in range(reps):
-        eng.reset(x.belief, x.q)
-        t0 = time.perf_counter()
-        eng.search(sims)
-        rates.append(sims / (time.perf_counter() - t0))
-    rates.sort()
-    return {"N": N, "states": m.n_states, "support0": x.belief.support_size,
-            "best": rates[-1], "median": rates[len(rates) // 2], "rollout": rollout}
-
-
-def pomdp_py_note() -> str:
-    try:
-        import pomdp_py  # noqa: F401
-    except ImportError:
-        return "pomdp_py not importable: POMCP comparison skipped"
-    return ("pomdp_py is importable, but its POMCP plans on particle beliefs with rewards on "
-            "hidden states; a belief-labelled objective needs the exact belief in every "
-            "rollout, which it does not track, so no like-for-like timing is reported")
+    engines = {}
+    for k, mod in modules.items():
+        e = mod.MCTSEngine(m, cl, d, depth=depth, seed=0, rollout=rollout,
+                           capacity=2 * sims + 16)
+        e.reset(x.belief, x.q)
+        e.search(200)    # warm-up: numba compile or cache load
+        engines[k] = e
+    cpu = {k: [] for k in modules}
+    wall = {k: [] for k in modules}
+    counts = {}
+    for _ in range(reps):
+        for k, e in engines.items():
+            e.reset(x.belief, x.q)
+            t0, c0 = time.perf_counter(), time.process_time()
+            e.search(sims)
+            c1, t1 = time.process_time(), time.perf_counter()
+            cpu[k].append(sims / max(c1 - c0, 1e-9))
+            wall[k].append(sims / (t1 - t0))
+            counts[k] = e.action_counts().tolist()
+    out = {"N": N, "states": m.n_states, "support0": x.belief.support_size, "rollout": rollout}
+    for k in modules:
+        cpu[k].sort()
+        out[k] = {"best": cpu[k][-1], "median": cpu[k][len(cpu[k]) // 2],
+                  "wall_best": max(wall[k]), "counts": counts[k]}
+    out["best"] = out["now"]["best"]
+    out["same_tree"] = len({tuple(v) for v in counts.values()}) == 1
+    return out
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--jobs", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--runs", type=int, default=100)
     ap.add_argument("--case-study", action="store_true")
     ap.add_argument("--reps", type=int, default=7)
+    ap.add_argument("--baseline", type=str, default=None,
+                    help="an older mcts.py to time beside the current engine")
+    ap.add_argument("--greedy", action="store_true", help="also time the greedy rollout")
+    ap.add_argument("--no-peer", action="store_true")
     ap.add_argument("--json", type=str, default=None)
     args = ap.parse_args()
     out: dict = {"jobs": args.jobs}
 
-    print("simulations per second, one core, from the prior (2000 sims, d_max 20):")
+    build(4)    # the first compile pays for imports
+    _BUILT.clear()
+    for N in (4, 8, 16):
+        build(N)
+    print("compile examples/drone.sciltl (parse, check, model, DFA, labeling): " + ", ".join(
+        f"{N}x{N} {_BUILT[(N, False, True)][3]:.2f} s" for N in (4, 8, 16)))
+    out["compile_s"] = {N: _BUILT[(N, False, True)][3] for N in (4, 8, 16)}
+
+    modules = {"now": mcts_now}
+    if args.baseline:
+        modules = {"baseline": load_engine_module(args.baseline), "now": mcts_now}
+    print("\nsimulations per CPU second, one core, from the prior (2000 sims, d_max 20):")
     tp = {}
-    for rollout in ("uniform", "greedy"):
+    for rollout in ("uniform", "greedy") if args.greedy else ("uniform",):
         for N in (4, 8, 16):
-            r = throughput(N, reps=args.reps, rollout=rollout)
+            r = throughput(N, reps=args.reps, rollout=rollout, modules=modules)
             tp[(rollout, N)] = r
-            print(f"  {rollout:8s} {N:2d}x{N:<2d} ({r['states']:6d} states, support "
-                  f"{r['support0']:3d}): best {r['best']:10,.0f}   median {r['median']:10,.0f}")
+            line = (f"  {rollout:8s} {N:2d}x{N:<2d} ({r['states']:6d} states, support "
+                    f"{r['support0']:3d}): {r['now']['best']:10,.0f}  (median "
+                    f"{r['now']['median']:,.0f}, wall {r['now']['wall_best']:,.0f})")
+            if args.baseline:
+                b = r["baseline"]["best"]
+                line += (f"   baseline {b:,.0f}: x{r['now']['best'] / b:.2f}"
+                         f"{'' if r['same_tree'] else ' (trees differ)'}")
+            print(line)
         base = tp[(rollout, 4)]["best"]
         print(f"  {rollout:8s} ratios: 8x8/4x4 = {tp[(rollout, 8)]['best'] / base:.3f}, "
               f"16x16/4x4 = {tp[(rollout, 16)]['best'] / base:.3f}")
-    out["throughput"] = [v for v in tp.values()]
+    out["throughput"] = list(tp.values())
 
-    print(pomdp_py_note())
-    out["pomdp_py"] = pomdp_py_note()
+    import peer_pomcp
+    if args.no_peer:
+        pass
+    elif peer_pomcp.available():
+        m, _, _, _ = build(4)
+        peer = peer_pomcp.measure(m, peer_pomcp.landing_states(m))
+        ours = tp[("uniform", 4)]["best"]
+        print(f"\npomdp_py POMCP, 4x4, same model, 2000 sims, depth 20: {peer['best']:,.0f} "
+              f"sims per CPU second; ours / POMCP = {ours / peer['best']:.1f}")
+        out["pomcp"] = dict(peer, ratio=ours / peer["best"])
+    else:
+        print("\npomdp_py not importable (pip install 'sciltl[bench]'): POMCP comparison skipped")
+        out["pomcp"] = None
 
-    readings = [(False, "3x3")]
+    readings = [(False, True)]
     if args.case_study:
-        readings = [(False, "3x3"), (False, "plus"), (True, "3x3"), (True, "plus")]
+        readings = [(False, True), (False, False), (True, True), (True, False)]
     out["experiments"] = []
-    for stays, view in readings:
+    for stays, diag in readings:
         for reuse in ((False, True) if args.case_study else (False,)):
-            m, lab, d = drone(4, target_stays=stays, view=view)
+            m, cl, d, _ = build(4, stays, diag)
             st = MCTSSettings(sims=2000, depth=20, c=1.0, reuse=reuse)
-            ex = run_experiment(m, lab, d, st, runs=args.runs, seed=0, horizon=100,
+            t0 = time.perf_counter()
+            ex = run_experiment(m, cl, d, st, runs=args.runs, seed=0, horizon=100,
                                 jobs=args.jobs)
+            wall = time.perf_counter() - t0
             s = ex.summary()
             title = (f"\ndrone 4x4, target {'may stay' if stays else 'always moves'}, view "
-                     f"{view}, c=1, reuse={'on' if reuse else 'off'}, {args.runs} runs, "
-                     f"{args.jobs} jobs")
+                     f"{'3x3' if diag else 'plus'}, c=1, reuse={'on' if reuse else 'off'}, "
+                     f"{args.runs} runs, {args.jobs} jobs: {wall:.1f} s wall")
             print(format_summary(s, title))
-            s = dict(s, target_stays=stays, view=view)
-            s.pop("steps_success")
+            s = dict(s, target_stays=stays, diag=diag, wall_s=wall)
+            s.pop("steps_success", None)
             out["experiments"].append(s)
     if args.json:
         Path(args.json).write_text(json.dumps(out, indent=1, default=str))

@@ -206,3 +206,40 @@ def test_controller_stops_at_acceptance():
     assert ctl.status == "accepted" and ctl.done
     with pytest.raises(SciltlError, match="already stopped"):
         ctl.act()
+
+
+def test_padded_and_csr_rows_and_both_read_backs_agree():
+    """The update's padded (ELL) and CSR scatters give the same posterior bit for bit, and the
+    edge-walking read-back (successors spread over a wide index range) agrees with the exact
+    update."""
+    from sciltl.runtime import mcts
+    from sciltl.runtime.belief import update
+
+    m, _, _ = drone(4)
+    arrays = mcts.model_arrays(m)
+    assert arrays[7] is True                       # the drone's rows pad cheaply
+    csr = arrays[:7] + (False,) + arrays[8:]
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        b = rng.random(m.n_states) * (rng.random(m.n_states) < 0.1)
+        b[rng.integers(m.n_states)] += 1.0
+        sb = SparseBelief.from_dense(b / b.sum())
+        a = int(rng.integers(m.n_actions))
+        for o in range(m.n_obs):
+            u1 = mcts.compiled_update(m, sb, a, o, arrays)
+            u2 = mcts.compiled_update(m, sb, a, o, csr)
+            assert (u1 is None) == (u2 is None)
+            if u1 is not None:
+                assert np.array_equal(u1.idx, u2.idx) and np.array_equal(u1.p, u2.p)
+    # Successors far apart: s -> {0, S - 1 - s}; the range read-back would scan nearly all.
+    S = 400
+    T = np.zeros((1, S, S))
+    for s in range(S):
+        T[0, s, 0] += 0.5
+        T[0, s, S - 1 - s] += 0.5
+    O = np.ones((1, S, 1))
+    wide = dense_model(T, O, np.full(S, 1.0 / S))
+    sb = SparseBelief(np.array([3, 150]), np.array([0.25, 0.75]))
+    got = mcts.compiled_update(wide, sb, 0, 0)
+    want = update(wide, sb, 0, 0)
+    assert np.array_equal(got.idx, want.idx) and np.allclose(got.p, want.p, atol=1e-15)

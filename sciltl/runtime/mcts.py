@@ -223,18 +223,19 @@ def _update(bidx, bp, boff, blen, scale, a, o, T_ptr, T_idx, T_p, E_idx, E_p, E_
     into ``acc`` and widens the range of successors touched (from each row's precomputed
     lowest and highest successor); the merged entries are then read back by scanning that
     range when it is compact (the common case: states whose variables are close have close
-    indices), else by walking the edges again. No touched list, no sort, one store per edge.
+    indices: under ``4·blen + 64`` wide), else by walking the edges again. No touched list, no sort, one store per edge.
     With ``ell`` the rows are padded to one length (``E_*``; a pad adds ``+0.0`` to a real
     successor of its row, which changes nothing), so the inner loop has a fixed trip count
     and no row pointers to load; otherwise the CSR arrays ``T_*`` are read. Both give the
-    same sums in the same order. The pieces are separate functions: with both read-backs in
+    same sums in the same order, and the choice of read-back depends only on the support, so
+    they give the same posterior bit for bit. The pieces are separate functions: with both read-backs in
     one body the compiler made the common one half as fast."""
     if ell:
         lo, hi, ne = _scatter_ell(bidx, bp, boff, blen, scale, a, E_idx, E_p, E_lo, E_hi, acc)
     else:
         lo, hi, ne = _scatter_csr(bidx, bp, boff, blen, scale, a, T_ptr, T_idx, T_p, acc)
     Ow = Ot[o_act[a], o]
-    if hi - lo < 2 * ne + 64:
+    if hi - lo < 4 * blen + 64:
         n, tot, vmax, vmin = _harvest_range(lo, hi, Ow, acc, didx, dp, doff)
     else:
         n, tot, vmax, vmin = _harvest_edges(bidx, boff, blen, a, T_ptr, T_idx, Ow, acc, didx,
@@ -521,7 +522,7 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps,
                                       acc)
         else:
             lo, hi, ne = _scatter_csr(bidx, bp, boff, blen, scale, a, T_ptr, T_idx, T_p, acc)
-        if hi - lo < 2 * ne + 64:
+        if hi - lo < 4 * blen + 64:
             n, tot, vmax, vmin = _harvest_range(lo, hi, Ot[o_act[a], o], acc, rb_idx, rb_p, doff)
         else:
             n, tot, vmax, vmin = _harvest_edges(bidx, boff, blen, a, T_ptr, T_idx,

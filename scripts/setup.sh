@@ -20,7 +20,7 @@ fi
 
 python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q '.[test,plot]'
+.venv/bin/python -m pip install -q '.[test,plot,cluster]'
 # Storm is the outside oracle of the solver tests; without it they skip, saying so.
 .venv/bin/python -m pip install -q 'stormpy>=1.9' \
   || echo "setup: stormpy could not be installed; the Storm agreement tests will be skipped" >&2

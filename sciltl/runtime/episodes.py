@@ -7,16 +7,17 @@ exact belief and DFA state. It ends in ``success`` (acceptance), ``violated`` (t
 
 Run ``i`` of an experiment with seed ``seed`` takes its random streams from
 ``SeedSequence(seed, spawn_key=(i, 0))`` (environment) and ``(i, 1)`` (MCTS), so runs are
-independent of each other and of how they are spread over processes: ``jobs=N`` gives the
-same results as ``jobs=1``.
+independent of each other and of how they are spread over processes: ``jobs=N`` or a Dask
+cluster gives the same results as ``jobs=1``.
 """
 from __future__ import annotations
 
 import math
 import multiprocessing as mp
+import signal
 import time
 from dataclasses import asdict, dataclass, field
-from typing import Callable
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
 
@@ -105,18 +106,83 @@ def run_episode(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
     return res
 
 
+# -- limits -----------------------------------------------------------------------------------
+
+# The search tree grows by one node per simulation (SEMANTICS §8) and the engine doubles its
+# arrays when full, so a decision of ``sims`` simulations holds at most ``sims + 1`` nodes
+# (plus what ``reuse`` keeps) in arrays of up to twice that. Each node costs
+# ``33 + 21·|A|`` bytes of node arrays and 16 belief-pool entries of 12 bytes (the engine's
+# reservation; ~6 are used on the drone), so about 330 bytes on the 5-action drone.
+MAX_TREE_NODES = 1 << 24
+
+
+def tree_bytes_per_node(n_actions: int) -> int:
+    """Bytes the MCTS engine reserves per tree node (node arrays and belief pool)."""
+    return 33 + 21 * int(n_actions) + 16 * 12
+
+
+def check_limits(model: Model, settings: MCTSSettings) -> None:
+    """Refuse settings past the stated limits, with a ``SciltlError`` that names them."""
+    if settings.time_budget is None and settings.sims + 1 > MAX_TREE_NODES:
+        per = tree_bytes_per_node(model.n_actions)
+        raise SciltlError(f"--sims {settings.sims}: a decision's tree is limited to "
+                          f"{MAX_TREE_NODES:,} nodes (one per simulation; {per} bytes each "
+                          f"for this model, about {MAX_TREE_NODES * per / 2**30:.0f} GiB)")
+
+
 # -- experiments ------------------------------------------------------------------------------
 
 _WORKER: dict = {}
 
 
 def _worker_init(model, cl, dfa, settings, seed, horizon) -> None:
+    # Ctrl-C at a terminal reaches the whole process group: the parent stops the pool itself,
+    # so the workers ignore SIGINT rather than each print a KeyboardInterrupt traceback; and
+    # SIGTERM (how the pool stops them) must end them quietly, whatever the parent installed.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
     _WORKER.update(model=model, cl=cl, dfa=dfa, settings=settings, seed=seed, horizon=horizon)
 
 
 def _worker_run(i: int) -> EpisodeResult:
     w = _WORKER
     return run_episode(w["model"], w["cl"], w["dfa"], w["settings"], w["seed"], w["horizon"], i)
+
+
+def iter_episodes(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
+                  settings: MCTSSettings | None = None, indices: Iterable[int] = (),
+                  seed: int = 0, horizon: int = 100, jobs: int = 1,
+                  scheduler: str | None = None) -> Iterator[EpisodeResult]:
+    """Run the episodes ``indices`` of an experiment; yield each result as it finishes.
+
+    In one process (``jobs=1``) they come in order; with ``jobs > 1`` worker processes, or on
+    a Dask cluster (``scheduler``: an address or ``local:N``, see ``sciltl.runtime.distributed``)
+    they come as they finish. Each result is the same whatever runs it. Closing the generator
+    (or an exception in the consumer, such as ``KeyboardInterrupt``) stops the workers."""
+    settings = settings or MCTSSettings()
+    cl = labeling if isinstance(labeling, CompiledLabeling) \
+        else compile_labeling(labeling, model.n_states)
+    check_limits(model, settings)
+    todo = [int(i) for i in indices]
+    if scheduler is not None:
+        from .distributed import DaskEngine
+
+        with DaskEngine(scheduler) as engine:
+            yield from engine.episodes(model, cl, dfa, settings, todo, seed, horizon)
+    elif jobs <= 1 or len(todo) <= 1:
+        for i in todo:
+            yield run_episode(model, cl, dfa, settings, seed, horizon, i)
+    else:
+        methods = mp.get_all_start_methods()
+        ctx = mp.get_context("fork" if "fork" in methods else "spawn")
+        pool = ctx.Pool(min(jobs, len(todo)), initializer=_worker_init,
+                        initargs=(model, cl, dfa, settings, seed, horizon))
+        try:
+            yield from pool.imap_unordered(_worker_run, todo, chunksize=1)
+            pool.close()
+        finally:
+            pool.terminate()     # idempotent after close(); stops the workers on interruption
+            pool.join()
 
 
 @dataclass
@@ -137,30 +203,22 @@ class ExperimentResult:
 def run_experiment(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
                    settings: MCTSSettings | None = None, runs: int = 100, seed: int = 0,
                    horizon: int = 100, jobs: int = 1,
-                   progress: Callable[[int, EpisodeResult], None] | None = None
-                   ) -> ExperimentResult:
-    """``runs`` independent runs; ``jobs`` worker processes (results do not depend on it).
+                   progress: Callable[[int, EpisodeResult], None] | None = None,
+                   scheduler: str | None = None) -> ExperimentResult:
+    """``runs`` independent runs; ``jobs`` worker processes or a Dask ``scheduler`` (results do
+    not depend on either).
 
-    ``progress(done, result)`` is called as each run finishes."""
+    ``progress(done, result)`` is called as each run finishes; ``results`` are in run order."""
     settings = settings or MCTSSettings()
-    cl = labeling if isinstance(labeling, CompiledLabeling) \
-        else compile_labeling(labeling, model.n_states)
     t0 = time.perf_counter()
     results: list[EpisodeResult] = []
-    if jobs <= 1 or runs <= 1:
-        for i in range(runs):
-            results.append(run_episode(model, cl, dfa, settings, seed, horizon, i))
-            if progress:
-                progress(len(results), results[-1])
-    else:
-        methods = mp.get_all_start_methods()
-        ctx = mp.get_context("fork" if "fork" in methods else "spawn")
-        with ctx.Pool(min(jobs, runs), initializer=_worker_init,
-                      initargs=(model, cl, dfa, settings, seed, horizon)) as pool:
-            for r in pool.imap(_worker_run, range(runs), chunksize=1):
-                results.append(r)
-                if progress:
-                    progress(len(results), r)
+    for r in iter_episodes(model, labeling, dfa, settings, range(runs), seed, horizon, jobs,
+                           scheduler):
+        results.append(r)
+        if progress:
+            progress(len(results), r)
+    # Sorted so that the summary (float sums included) does not depend on finishing order.
+    results.sort(key=lambda r: r.index)
     return ExperimentResult(settings, seed, horizon, results, time.perf_counter() - t0)
 
 

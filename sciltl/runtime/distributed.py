@@ -1,0 +1,135 @@
+"""Episodes on a Dask distributed cluster (``sciltlc synth --scheduler ADDRESS|local:N``).
+
+The compiled model, labeling and DFA are scattered to every worker once
+(``client.scatter(..., broadcast=True)``); each episode task then only carries its index, so
+no worker compiles or receives the model per episode. An episode is a pure function of
+``(seed, index)`` (``episodes.run_episode``), so the results are those of ``jobs=1`` run for
+run, whichever worker runs them and however often: Dask reruns the tasks of a worker that
+dies, and readers de-duplicate by index.
+
+``local:N`` starts a ``LocalCluster`` of ``N`` single-threaded worker processes listening on
+127.0.0.1 only (no dashboard); any other string is a scheduler address (``tcp://host:8786``).
+"""
+from __future__ import annotations
+
+import re
+import uuid
+from typing import Any, Iterator
+
+from ..compiler.diagnostics import SciltlError
+from ..compiler.dfa import DFA
+from .controller import MCTSSettings
+from .labeling_eval import CompiledLabeling
+from .model import Model
+
+_LOCAL = re.compile(r"local:(\d+)\Z")
+
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise SciltlError("--scheduler needs Dask's distributed scheduler: "
+                          "pip install 'sciltl[cluster]' (or \"dask[distributed]\")") from None
+    return distributed
+
+
+def parse_scheduler(spec: str) -> tuple[str, int | None]:
+    """``('local', N)`` for ``local:N``, else ``('address', None)``; errors for nonsense."""
+    spec = spec.strip()
+    m = _LOCAL.match(spec)
+    if m:
+        n = int(m.group(1))
+        if not 1 <= n <= 512:
+            raise SciltlError(f"--scheduler {spec}: the number of local workers must be 1..512")
+        return "local", n
+    if spec.startswith("local"):
+        raise SciltlError(f"--scheduler {spec}: write local:N (N worker processes)")
+    if not spec:
+        raise SciltlError("--scheduler needs an address (tcp://host:port) or local:N")
+    return "address", None
+
+
+def _episode_task(payload: tuple, seed: int, horizon: int, index: int):
+    """Runs on a worker; ``payload`` is the scattered (model, labeling, dfa, settings)."""
+    from .episodes import run_episode
+
+    model, cl, dfa, settings = payload
+    return run_episode(model, cl, dfa, settings, seed, horizon, index)
+
+
+class DaskEngine:
+    """A Dask client (and, for ``local:N``, its own local cluster) that runs episodes.
+
+    Use as a context manager; one engine can run several experiments (a sweep does)."""
+
+    def __init__(self, scheduler: str, processes: bool = True, silence_logs: bool = True
+                 ) -> None:
+        kind, n = parse_scheduler(scheduler)
+        distributed = _import_distributed()
+        import logging
+
+        self.scheduler = scheduler
+        self.cluster: Any = None
+        level = logging.ERROR if silence_logs else logging.WARNING
+        try:
+            if kind == "local":
+                # Loopback only: a local cluster is never reachable from the network.
+                self.cluster = distributed.LocalCluster(
+                    n_workers=n, threads_per_worker=1, processes=processes,
+                    host="127.0.0.1", dashboard_address=None, silence_logs=level)
+                self.client = distributed.Client(self.cluster)
+            else:
+                self.client = distributed.Client(scheduler, timeout="20s")
+        except (OSError, TimeoutError) as e:
+            self.close()
+            raise SciltlError(f"--scheduler {scheduler}: cannot reach the scheduler ({e})") \
+                from None
+
+    def __enter__(self) -> "DaskEngine":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Cancel what is left, close the client and the local cluster (if ours)."""
+        client = getattr(self, "client", None)
+        if client is not None:
+            try:
+                client.close(timeout=10)
+            except Exception:   # closing after an interruption: best effort, never a traceback
+                pass
+            self.client = None
+        if self.cluster is not None:
+            try:
+                self.cluster.close(timeout=10)
+            except Exception:
+                pass
+            self.cluster = None
+
+    @property
+    def n_workers(self) -> int:
+        return len(self.client.scheduler_info(n_workers=-1)["workers"])
+
+    def episodes(self, model: Model, cl: CompiledLabeling, dfa: DFA, settings: MCTSSettings,
+                 indices: list[int], seed: int, horizon: int) -> Iterator:
+        """Submit every episode; yield results as they finish (``as_completed``)."""
+        distributed = _import_distributed()
+        if not indices:
+            return
+        payload = self.client.scatter((model, cl, dfa, settings), broadcast=True, hash=False)
+        tag = uuid.uuid4().hex[:8]      # a fresh key space per experiment on a shared cluster
+        futures = [self.client.submit(_episode_task, payload, int(seed), int(horizon), int(i),
+                                      key=f"sciltl-episode-{tag}-{i}", pure=False, retries=2)
+                   for i in indices]
+        try:
+            for fut in distributed.as_completed(futures):
+                try:
+                    yield fut.result()
+                except distributed.KilledWorker as e:
+                    raise SciltlError(f"episode {fut.key.rsplit('-', 1)[-1]} killed its workers "
+                                      f"repeatedly; giving up ({e})") from None
+        finally:
+            self.client.cancel(futures)
+            self.client.cancel([payload])

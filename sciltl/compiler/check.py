@@ -362,6 +362,9 @@ def check_file(path: str | Path, sets: dict[str, str] | None = None,
                model_path: str | None = None) -> CheckedProgram:
     """Read, parse and check a .sciltl file."""
     p = Path(path)
+    if p.suffix.lower() in (".yaml", ".yml", ".pomdp"):
+        raise SciltlError(f"{p} is a model file, not a .sciltl spec: write the predicates and "
+                          f"specs in a .sciltl file and pass the model with --model {p}")
     try:
         text = p.read_text(encoding="utf-8")
     except FileNotFoundError:

@@ -63,8 +63,8 @@ class DaskEngine:
 
     Use as a context manager; one engine can run several experiments (a sweep does)."""
 
-    def __init__(self, scheduler: str, processes: bool = True, silence_logs: bool = True
-                 ) -> None:
+    def __init__(self, scheduler: str, processes: bool = True, silence_logs: bool = True,
+                 timeout: float = 20.0) -> None:
         kind, n = parse_scheduler(scheduler)
         distributed = _import_distributed()
         import logging
@@ -77,14 +77,17 @@ class DaskEngine:
                 # Loopback only: a local cluster is never reachable from the network.
                 self.cluster = distributed.LocalCluster(
                     n_workers=n, threads_per_worker=1, processes=processes,
-                    host="127.0.0.1", dashboard_address=None, silence_logs=level)
+                    host="127.0.0.1", dashboard_address="127.0.0.1:0",
+                    silence_logs=level)
                 self.client = distributed.Client(self.cluster)
             else:
-                self.client = distributed.Client(scheduler, timeout="20s")
-        except (OSError, TimeoutError) as e:
+                self.client = distributed.Client(scheduler, timeout=f"{timeout}s")
+        except (OSError, TimeoutError, RuntimeError) as e:
+            # RuntimeError: a local cluster whose workers failed to start
             self.close()
-            raise SciltlError(f"--scheduler {scheduler}: cannot reach the scheduler ({e})") \
-                from None
+            what = "cannot start the local cluster" if kind == "local" \
+                else "cannot reach the scheduler"
+            raise SciltlError(f"--scheduler {scheduler}: {what} ({e})") from None
 
     def __enter__(self) -> "DaskEngine":
         return self

@@ -394,9 +394,11 @@ def build_dfa(formula: Formula, props: Sequence[str], timeout: float | None = 30
     def go(f: Formula) -> DFA:
         if isinstance(f, Not) and not is_temporal_free(f):
             a = go(f.arg)
+            left()
             return product(a, a, "not")
         if type(f) in _OPS and not is_temporal_free(f):
             a, b = align(go(f.left), go(f.right))
+            left()   # products and minimization are not interruptible; check between them
             return product(a, b, _OPS[type(f)])
         own = tuple(sorted(formula_props(f), key=rank.__getitem__))
         return build_symbolic(f, own, left()).to_dfa()

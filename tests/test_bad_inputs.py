@@ -1,0 +1,97 @@
+"""Bad input never crashes, hangs or is slow, and gives its stated error; the stated limits."""
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import pytest
+
+from sciltl.compiler.diagnostics import SciltlError
+
+BAD = Path(__file__).parent / "bad"
+CASES = sorted(p.name for p in BAD.iterdir()
+               if p.suffix in (".sciltl", ".POMDP", ".yaml") and not p.name.startswith("_"))
+TIME_LIMIT = 6.0      # seconds per file, interpreter start included (a shared, busy machine)
+
+
+def _check(name: str) -> tuple[int, str, float]:
+    cmd = [sys.executable, "-m", "sciltl.cli", "check"]
+    cmd += [name] if name.endswith(".sciltl") else ["_host.sciltl", "--model", name]
+    t0 = time.monotonic()
+    try:
+        r = subprocess.run(cmd, cwd=BAD, capture_output=True, timeout=3 * TIME_LIMIT)
+    except subprocess.TimeoutExpired:
+        return -1, "hung", time.monotonic() - t0
+    return r.returncode, r.stderr.decode("utf-8", "replace"), time.monotonic() - t0
+
+
+@pytest.fixture(scope="module")
+def outcomes() -> dict[str, tuple[int, str, float]]:
+    """Every case, four at a time (each is a fresh interpreter)."""
+    with ThreadPoolExecutor(4) as ex:
+        return dict(zip(CASES, ex.map(_check, CASES)))
+
+
+def test_corpus_is_complete():
+    assert len(CASES) >= 30
+    for name in CASES:
+        assert (BAD / f"{name}.expected").is_file(), f"{name} has no .expected"
+
+
+@pytest.mark.parametrize("name", CASES)
+def test_bad_input(name, outcomes):
+    rc, err, took = outcomes[name]
+    assert rc != -1, f"{name}: sciltlc check hung"
+    assert "Traceback" not in err, f"{name}: crashed:\n{err}"
+    assert rc == 1, f"{name}: exit {rc}, not 1:\n{err}"
+    assert took < TIME_LIMIT, f"{name}: took {took:.1f} s"
+    pattern = (BAD / f"{name}.expected").read_text(encoding="utf-8").strip()
+    first = err.splitlines()[0] if err else ""
+    assert re.match(pattern, first), f"{name}: {first!r} does not match {pattern!r}"
+
+
+# -- stated limits ----------------------------------------------------------------------------
+
+def test_tree_of_2000_simulations_on_the_drone_stays_under_10_mb():
+    """The engine's arrays after a 2000-simulation search from the drone's prior: one node per
+    simulation, and all of its arrays (grown by doubling) together under 10 MB."""
+    from sciltl.compiler.frontend import compile_file
+    from sciltl.compiler.labeling import lower
+    from sciltl.runtime.controller import Controller
+    from sciltl.runtime.episodes import tree_bytes_per_node
+
+    c = compile_file(BAD.parent.parent / "examples" / "drone.sciltl")
+    m = c.program.model
+    ctl = Controller(m, lower(c.abstraction), c.dfa, sims=2000, depth=20, seed=0)
+    ctl.act()
+    eng = ctl.engine
+    assert eng.last_sims == 2000 and eng.n_nodes <= 2001
+    # The tree's arrays: the engine keeps them as a tuple of numpy arrays (no public size).
+    held = sum(a.nbytes for a in eng._tree)
+    assert held < 10 * 2 ** 20, f"{held:,} bytes"
+    per_node = held / eng._cap_nodes
+    # Per reserved node, plus the belief pool's fixed 2·|S| entries and the 2 counters.
+    assert held <= eng._cap_nodes * tree_bytes_per_node(m.n_actions) + 2 * m.n_states * 12 + 16
+    print(f"drone, 2000 sims: {eng.n_nodes} nodes, {held:,} bytes "
+          f"({per_node:.0f} bytes per reserved node)")
+
+
+def test_sims_past_the_tree_limit_is_a_clear_error():
+    from drone_fixture import drone
+    from sciltl.runtime.controller import MCTSSettings
+    from sciltl.runtime.episodes import MAX_TREE_NODES, iter_episodes
+
+    m, lab, d = drone(4)
+    with pytest.raises(SciltlError, match="tree is limited to 16,777,216 nodes"):
+        next(iter_episodes(m, lab, d, MCTSSettings(sims=MAX_TREE_NODES), [0]))
+
+
+def test_model_and_dfa_limits_exist():
+    from sciltl.compiler import dfa, model_build
+
+    assert model_build.MAX_STATES == 1 << 22
+    assert dfa.EXPLICIT_MAX_PROPS == 20 and dfa.EXPLICIT_MAX_ENTRIES == 1 << 27

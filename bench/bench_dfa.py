@@ -7,7 +7,7 @@
 2. The ``lydiasyft_counter`` and ``lydiasyft_random_lydia`` suites: total time of each backend
    (formulas both finish within the per-formula cap) and the ratio.
 
-Usage: python bench/bench_dfa.py [--cap 60] [--suite-cap 20] [--reps 50] [--skip-flat]
+Usage: python bench/bench_dfa.py [--cap 60] [--suite-cap 2] [--reps 50] [--skip-flat]
        [--skip-suites]. Needs MONA for the MONA columns and $SCILTL_MATERIAL for the suites.
 """
 from __future__ import annotations
@@ -102,6 +102,31 @@ def flat_ours(cap: float) -> list[str]:
     return out
 
 
+def _timed_build(conn, f, backend: str, cap: float) -> None:
+    t0 = time.perf_counter()
+    try:
+        build_dfa(f, backend, cap)
+        conn.send(time.perf_counter() - t0)
+    except SciltlError:
+        conn.send(None)
+
+
+def capped_build(f, backend: str, cap: float) -> float | None:
+    """Seconds to build the DFA in a forked process, or None when over ``cap`` (killed)."""
+    import multiprocessing as mp
+
+    ctx = mp.get_context("fork")
+    recv, send = ctx.Pipe(duplex=False)
+    p = ctx.Process(target=_timed_build, args=(send, f, backend, cap))
+    p.start()
+    send.close()
+    out = recv.recv() if recv.poll(cap) else None
+    if p.is_alive():
+        p.kill()
+    p.join()
+    return out
+
+
 def suite_totals(suite: str, cap: float) -> None:
     from ltl_suites import SUITE_DIALECT, material_dir, parse, read_suite
 
@@ -117,12 +142,12 @@ def suite_totals(suite: str, cap: float) -> None:
         f = parse(e.text, SUITE_DIALECT[suite])
         t = {}
         for b in ("native", "mona"):
-            t0 = time.perf_counter()
-            try:
-                build_dfa(f, b, cap)
-                t[b] = time.perf_counter() - t0
-            except SciltlError:
+            # A hard cap: the backends' own timeouts do not cover minimization.
+            secs = capped_build(f, b, cap)
+            if secs is None:
                 out_of_cap[b] += 1
+            else:
+                t[b] = secs
         if len(t) == 2:
             both += 1
             for b in t:
@@ -130,13 +155,15 @@ def suite_totals(suite: str, cap: float) -> None:
     ratio = tot["mona"] / tot["native"] if tot["native"] else float("nan")
     print(f"  {suite}: {both}/{len(entries)} formulas finished by both within {cap:g} s; "
           f"native {tot['native']:.2f} s, MONA {tot['mona']:.2f} s, MONA/native = {ratio:.2f}; "
-          f"over the cap or failed: native {out_of_cap['native']}, MONA {out_of_cap['mona']}")
+          f"over the cap or failed: native {out_of_cap['native']}, MONA {out_of_cap['mona']}",
+          flush=True)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cap", type=float, default=60.0, help="cap for ltlf2dfa on the flat formula")
-    ap.add_argument("--suite-cap", type=float, default=20.0, help="cap per formula and backend")
+    ap.add_argument("--suite-cap", type=float, default=2.0,
+                    help="hard cap per formula and backend (the process is killed)")
     ap.add_argument("--reps", type=int, default=50)
     ap.add_argument("--skip-flat", action="store_true")
     ap.add_argument("--skip-suites", action="store_true")

@@ -80,7 +80,10 @@ CASES = [
      "pomdp m { var x : 0..3 = 0; action up { x' = x' + 1; } " + ONE, 1, 46,
      "`x'` (a next value) can only be used in the `where` of a random choice that assigns it"),
     ("recursive def", "def f(n) = f(n) + 1;\n" + BASE + "spec s := F P(x == f(1)) >= 1;", 1, 12,
-     "`f` calls itself without end: defs cannot be recursive"),
+     "`f` calls itself (f -> f): defs cannot be recursive"),
+    ("mutually recursive defs", "def f(n) = g(n);\ndef g(n) = f(n) + 1;\n" + BASE +
+     "spec s := F P(x == f(1)) >= 1;", 2, 12, "`f` calls itself (f -> g -> f): defs cannot be "
+     "recursive"),
     ("cyclic constants", "const A = B + 1; const B = A;\n" + BASE + "spec s := F done;", 1, 7,
      "constant `A` depends on itself (A -> B -> A)"),
     ("no model", "pred a := true;", 1, 1,

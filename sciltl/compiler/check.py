@@ -348,6 +348,8 @@ def check_text(text: str, file: str = "<input>", sets: dict[str, str] | None = N
     """Parse and check a source text."""
     from .parser import parse
 
+    if text.startswith("\ufeff"):
+        text = text[1:]
     sources = SourceMap()
     sources.add(file, text)
     try:

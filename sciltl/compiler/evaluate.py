@@ -71,6 +71,7 @@ class Scope:
     temporal: bool = False                       # temporal operators allowed (a spec)
     where: str = "an expression"                 # for messages: "a state condition", ...
     depth: int = 0
+    calls: tuple[str, ...] = ()                  # the defs being expanded, outermost first
 
     @property
     def belief(self) -> bool:
@@ -473,10 +474,13 @@ class Evaluator:
         if len(e.args) != len(d.params):
             raise self.err(f"`{d.name}` takes {len(d.params)} argument"
                            f"{'s' if len(d.params) != 1 else ''}, not {len(e.args)}", e)
+        if d.name in sc.calls:
+            chain = " -> ".join(sc.calls[sc.calls.index(d.name):] + (d.name,))
+            raise self.err(f"`{d.name}` calls itself ({chain}): defs cannot be recursive", e)
         if sc.depth >= MAX_CALL_DEPTH:
-            raise self.err(f"`{d.name}` calls itself without end: defs cannot be recursive", e)
+            raise self.err(f"defs are nested more than {MAX_CALL_DEPTH} calls deep here", e)
         args = {p: self.ev(x, sc) for p, x in zip(d.params, e.args)}
-        inner = replace(sc, locals=args, depth=sc.depth + 1)
+        inner = replace(sc, locals=args, depth=sc.depth + 1, calls=sc.calls + (d.name,))
         return self.ev(d.body, inner)
 
     # ---- belief terms -------------------------------------------------------------------------

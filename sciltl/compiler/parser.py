@@ -323,6 +323,8 @@ def _syntax_error(file: str, text: str, err: lark.exceptions.UnexpectedInput) ->
 
 def parse(text: str, file: str = "<input>") -> A.Program:
     """Parse a whole .sciltl source into a ``Program``; raises ``SciltlError`` on bad input."""
+    if text.startswith("\ufeff"):   # a byte-order mark some editors write: not part of the text
+        text = text[1:]
     try:
         tree = _parser().parse(text)
     except lark.exceptions.UnexpectedInput as err:

@@ -71,11 +71,11 @@ def test_tree_of_2000_simulations_on_the_drone_stays_under_10_mb():
     eng = ctl.engine
     assert eng.last_sims == 2000 and eng.n_nodes <= 2001
     # The tree's arrays: the engine keeps them as a tuple of numpy arrays (no public size).
-    held = sum(a.nbytes for a in eng._tree)
+    held = eng.tree_nbytes
     assert held < 10 * 2 ** 20, f"{held:,} bytes"
-    per_node = held / eng._cap_nodes
+    per_node = held / eng.capacity
     # Per reserved node, plus the belief pool's fixed 2·|S| entries and the 2 counters.
-    assert held <= eng._cap_nodes * tree_bytes_per_node(m.n_actions) + 2 * m.n_states * 12 + 16
+    assert held <= eng.capacity * tree_bytes_per_node(m.n_actions) + 2 * m.n_states * 12 + 16
     print(f"drone, 2000 sims: {eng.n_nodes} nodes, {held:,} bytes "
           f"({per_node:.0f} bytes per reserved node)")
 

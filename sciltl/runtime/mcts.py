@@ -1070,6 +1070,16 @@ class MCTSEngine:
     def n_nodes(self) -> int:
         return int(self._tree[13][0])
 
+    @property
+    def capacity(self) -> int:
+        """Nodes the tree's arrays hold before they grow (by doubling)."""
+        return int(self._cap_nodes)
+
+    @property
+    def tree_nbytes(self) -> int:
+        """Bytes held by the tree's arrays (nodes, children, belief pool)."""
+        return int(sum(a.nbytes for a in self._tree))
+
     def action_counts(self) -> np.ndarray:
         """``N(root, a)`` per action."""
         return self._tree[7][:self.A].copy()

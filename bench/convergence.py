@@ -30,21 +30,7 @@ from sciltl.compiler.labeling import lower  # noqa: E402
 # A fully observable gamble: "go" advances with probability 1/2 (three steps to the goal),
 # "risky" jumps to the goal with probability 0.3 and dies otherwise. With D = 4 going is worth
 # 0.4625, the gamble 0.3; V*_3 = 0.35 and V*_5 = 0.59375 differ, so the depth must match.
-CHAIN = """
-pomdp chain {
-  states s0, s1, s2, s3, dead;
-  actions go, risky;
-  observations o0, o1, o2, o3, o4;
-  init { s0: 1 }
-  O = identity;
-  action go    { T = [[0.5, 0.5, 0, 0, 0], [0, 0.5, 0.5, 0, 0], [0, 0, 0.5, 0.5, 0],
-                      [0, 0, 0, 1, 0], [0, 0, 0, 0, 1]]; }
-  action risky { T = [[0, 0, 0, 0.3, 0.7], [0, 0, 0, 0.3, 0.7], [0, 0, 0, 0.3, 0.7],
-                      [0, 0, 0, 1, 0], [0, 0, 0, 0, 1]]; }
-}
-pred at_end := P(state == s3) >= 1;
-spec reach := F at_end;
-"""
+CHAIN = (ROOT / "examples" / "chain.sciltl").read_text()
 
 
 @dataclass

@@ -6,8 +6,6 @@ Heavy modules (numba) are imported inside the command functions, so that ``scilt
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import os
 import sys
 import time
@@ -173,8 +171,9 @@ def cmd_synth(args: argparse.Namespace, parse_sets) -> int:
               file=sys.stderr)
         return code
     if args.json:
+        from .runtime.store import write_json_atomic
         doc = {"summary": summary, "runs": [_run_record(r, m) for r in exp.results]}
-        _write_json(args.json, doc)
+        write_json_atomic(args.json, doc)
     if args.plot:
         from .runtime.figures import plot_figure1
         plot_figure1(exp.results, args.plot,
@@ -244,27 +243,6 @@ def _run_record(r, model) -> dict:
             "actions": [model.actions[a] for a in r.actions],
             "observations": [model.observations[o] for o in r.observations],
             "binf": r.binf, "decision_times": r.decision_times, "values": r.values}
-
-
-def _write_json(path: str, doc) -> None:
-    from .compiler.diagnostics import SciltlError
-
-    def clean(x):
-        if isinstance(x, float) and not math.isfinite(x):
-            return None
-        if isinstance(x, dict):
-            return {k: clean(v) for k, v in x.items()}
-        if isinstance(x, (list, tuple)):
-            return [clean(v) for v in x]
-        return x
-
-    tmp = f"{path}.tmp{os.getpid()}"
-    try:
-        with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(clean(doc), fh, indent=1)
-        os.replace(tmp, path)
-    except OSError as e:
-        raise SciltlError(f"cannot write {path}: {e.strerror}") from None
 
 
 def cmd_run(args: argparse.Namespace, parse_sets) -> int:

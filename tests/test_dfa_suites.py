@@ -11,7 +11,6 @@ import random
 import time
 from collections import Counter
 
-import numpy as np
 import pytest
 
 from ltl_suites import (SUITE_DIALECT, Unsupported, material_dir, parse, read_suite, read_tsv)
@@ -19,7 +18,7 @@ from sciltl.compiler.backends import build_dfa, build_symbolic, mona
 from sciltl.compiler.dfa import (DFA, EXPLICIT_MAX_PROPS, distinguishing_word, isomorphism,
                                  minimize_arrays, symbolic_distinguishing_word)
 from sciltl.compiler.diagnostics import SciltlError
-from sciltl.compiler.ltl import Formula, props as formula_props, to_text
+from sciltl.compiler.ltl import Formula, props as formula_props
 from sciltl.compiler.nnf import to_nnf
 from sciltl.compiler.semantics import eval_lasso
 

@@ -1,7 +1,6 @@
 """The language front: examples, the drone model against a hand-built reference, precedence."""
 from __future__ import annotations
 
-import itertools
 import json
 import subprocess
 import sys

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from sciltl.cli import main
-from sciltl.compiler.check import check_file, check_text
+from sciltl.compiler.check import check_file
 from sciltl.compiler.diagnostics import SciltlError
 from sciltl.runtime.loaders import load_model
 

@@ -1,7 +1,6 @@
 """Laws checked on random inputs: printer/parser round trip, NNF equivalence, parser robustness."""
 from __future__ import annotations
 
-import random
 
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st

@@ -79,22 +79,7 @@ def test_tiger_mission_horizon_10():
 
 # --- A chain, by a hand-written Bellman recursion ------------------------------------------
 
-CHAIN = """
-pomdp chain {
-  states s0, s1, s2, s3, dead;
-  actions go, risky;
-  observations o0, o1, o2, o3, o4;
-  init { s0: 1 }
-  O = identity;
-  action go    { T = [[0.5, 0.5, 0, 0, 0], [0, 0.5, 0.5, 0, 0], [0, 0, 0.5, 0.5, 0],
-                      [0, 0, 0, 1, 0], [0, 0, 0, 0, 1]]; }
-  action risky { T = [[0, 0, 0, 0.3, 0.7], [0, 0, 0, 0.3, 0.7], [0, 0, 0, 0.3, 0.7],
-                      [0, 0, 0, 1, 0], [0, 0, 0, 0, 1]]; }
-}
-pred at_end := P(state == s3) >= 1;
-spec reach := F at_end;
-spec safe_reach := !(P(state == dead) >= 1) U at_end;
-"""
+CHAIN = (EXAMPLES / "chain.sciltl").read_text()
 
 
 def chain_values(D: int) -> list[float]:

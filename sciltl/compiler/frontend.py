@@ -12,7 +12,6 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Optional
 
-from . import ltl
 from .abstraction import Abstraction, abstract
 from .check import CheckedProgram, Spec, check_file, check_text
 from .dfa import DFA

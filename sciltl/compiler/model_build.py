@@ -507,7 +507,6 @@ class _Builder:
     # -- observations
     def observation(self, a: str) -> np.ndarray:
         """``O[s', o]`` for action ``a`` over the evaluated states."""
-        Z = len(self.sk.observations)
         decl = self.sk.action_decls.get(a)
         tables = [s for s in (decl.body if decl else ()) if isinstance(s, A.Table)
                   and s.which == "O"]

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import difflib
 import io
-import itertools
 import re
 import warnings
 from collections.abc import Callable

@@ -170,3 +170,21 @@ def test_resume_refuses_other_settings_and_out_refuses_a_used_folder(tmp_path, c
     # Resuming a finished run reruns nothing and gives its summary again.
     assert main(base + ["--resume", str(out)]) == 0
     assert "runs                2" in capsys.readouterr().out
+
+
+def test_a_worker_killed_mid_run_has_its_episodes_rerun_once(tmp_path, reference):
+    """``--jobs 2``: SIGKILL one worker process; the run still ends with every episode once,
+    equal to the uninterrupted run."""
+    out = tmp_path / "run"
+    proc = subprocess.Popen(_cmd("--out", str(out), "--jobs", "2"), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    _wait_lines(out / "episodes.jsonl", 2, proc)
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+    kids = [int(x) for x in children.read_text().split()] if children.exists() else []
+    if not kids:
+        proc.kill()
+        pytest.skip("cannot see the worker processes here (/proc children)")
+    os.kill(kids[0], signal.SIGKILL)
+    _, err = proc.communicate(timeout=180)
+    assert proc.returncode == 0, err.decode()
+    _check_same(out, reference)

@@ -173,16 +173,60 @@ def iter_episodes(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
         for i in todo:
             yield run_episode(model, cl, dfa, settings, seed, horizon, i)
     else:
-        methods = mp.get_all_start_methods()
-        ctx = mp.get_context("fork" if "fork" in methods else "spawn")
-        pool = ctx.Pool(min(jobs, len(todo)), initializer=_worker_init,
-                        initargs=(model, cl, dfa, settings, seed, horizon))
+        yield from _pool_episodes(model, cl, dfa, settings, todo, seed, horizon, jobs)
+
+
+MAX_WORKER_DEATHS = 2   # an episode whose worker dies this often is an error, not bad luck
+
+
+def _pool_episodes(model, cl, dfa, settings, todo: list[int], seed: int, horizon: int,
+                   jobs: int) -> Iterator[EpisodeResult]:
+    """Episodes on local worker processes. A worker that dies (killed, out of memory) breaks
+    the pool: the episodes it had not returned are run again on a new pool, and since an
+    episode depends only on its index, the rerun gives the result the lost run would have."""
+    from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+    from concurrent.futures.process import BrokenProcessPool
+
+    methods = mp.get_all_start_methods()
+    ctx = mp.get_context("fork" if "fork" in methods else "spawn")
+    left = list(todo)
+    deaths: dict[int, int] = {}
+    while left:
+        ex = ProcessPoolExecutor(min(jobs, len(left)), mp_context=ctx, initializer=_worker_init,
+                                 initargs=(model, cl, dfa, settings, seed, horizon))
+        futures = {ex.submit(_worker_run, i): i for i in left}
+        broken = False
         try:
-            yield from pool.imap_unordered(_worker_run, todo, chunksize=1)
-            pool.close()
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    try:
+                        r = f.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    left.remove(futures[f])
+                    yield r
+                if broken:
+                    break
         finally:
-            pool.terminate()     # idempotent after close(); stops the workers on interruption
-            pool.join()
+            # On interruption or a broken pool, stop the workers now rather than after their
+            # current episode.
+            procs = list(getattr(ex, "_processes", {}).values())
+            ex.shutdown(wait=False, cancel_futures=True)
+            for p in procs:
+                if p.is_alive():
+                    p.terminate()
+            for p in procs:
+                p.join()
+        if broken:
+            for i in left:
+                deaths[i] = deaths.get(i, 0) + 1
+            worst = max(left, key=lambda i: deaths[i])
+            if deaths[worst] > MAX_WORKER_DEATHS:
+                raise SciltlError(f"worker processes died {deaths[worst]} times while episode "
+                                  f"{worst} was running or waiting (out of memory? killed?)")
 
 
 @dataclass

@@ -74,11 +74,15 @@ class DaskEngine:
         level = logging.ERROR if silence_logs else logging.WARNING
         try:
             if kind == "local":
-                # Loopback only: a local cluster is never reachable from the network.
-                self.cluster = distributed.LocalCluster(
-                    n_workers=n, threads_per_worker=1, processes=processes,
-                    host="127.0.0.1", dashboard_address="127.0.0.1:0",
-                    silence_logs=level)
+                import dask
+
+                # Loopback only: a local cluster is never reachable from the network. No
+                # dashboard and no sampling profiler: on a few cores they take time from the
+                # workers' episodes.
+                with dask.config.set({"distributed.worker.profile.enabled": False}):
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=n, threads_per_worker=1, processes=processes,
+                        host="127.0.0.1", dashboard_address=None, silence_logs=level)
                 self.client = distributed.Client(self.cluster)
             else:
                 self.client = distributed.Client(scheduler, timeout=f"{timeout}s")

@@ -599,7 +599,7 @@ def _status(q, n, accepting, trap):
     return ST_RUNNING
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)   # lets a Dask worker's event loop run during a search
 def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path, cdf, sqlog,
             rsq, st):
     """Run up to ``n_sims`` simulations from node 0; returns how many ran.

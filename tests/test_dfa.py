@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 import random
+import shutil
 import stat
 
 import numpy as np
@@ -473,3 +474,17 @@ def test_render_without_dot(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setenv("PATH", str(tmp_path))
     with pytest.raises(SciltlError, match="apt-get install graphviz"):
         dotmod.render(build_dfa(PAPER, "native"), tmp_path / "d.svg")
+
+
+@pytest.mark.skipif(shutil.which("mona") is None, reason="MONA is not installed")
+def test_mona_memory_limit_is_a_clear_error(monkeypatch):
+    from sciltl.compiler.backends import build_symbolic
+    from sciltl.compiler.ltl import And, Eventually, Next, Prop, conj
+    ps = [Prop(f"p{i}") for i in range(14)]
+    f = conj(*[Eventually(And(ps[i], Next(Eventually(ps[(i + 3) % 14])))) for i in range(14)])
+    monkeypatch.setenv("SCILTL_MONA_MEMORY_MB", "16")
+    with pytest.raises(SciltlError, match="memory limit of 16 MiB"):
+        build_symbolic(f, "mona", 60)
+    monkeypatch.setenv("SCILTL_MONA_MEMORY_MB", "lots")
+    with pytest.raises(SciltlError, match="whole number of MiB"):
+        build_symbolic(f, "mona", 60)

@@ -112,8 +112,33 @@ def mona_program(f: Formula, props: Sequence[str]) -> str:
     return MonaProgram(parsed).mona_program()
 
 
+MEMORY_LIMIT_MB = 4096   # MONA's address space; SCILTL_MONA_MEMORY_MB overrides it
+
+
+def memory_limit_mb() -> int:
+    raw = os.environ.get("SCILTL_MONA_MEMORY_MB")
+    if raw is None:
+        return MEMORY_LIMIT_MB
+    try:
+        mb = int(raw)
+    except ValueError:
+        raise SciltlError(f"SCILTL_MONA_MEMORY_MB={raw!r}: expected a whole number of MiB") \
+            from None
+    if mb < 16:
+        raise SciltlError(f"SCILTL_MONA_MEMORY_MB={mb}: at least 16 MiB")
+    return mb
+
+
+def _limit_memory(mb: int):
+    def apply() -> None:   # runs in the child, before MONA starts
+        import resource
+        resource.setrlimit(resource.RLIMIT_AS, (mb << 20, mb << 20))
+    return apply
+
+
 def run_mona(program: str, timeout: float | None = 30.0) -> str:
-    """Run MONA (``-q -u -w``, as ltlf2dfa does) on a program in a private temp directory."""
+    """Run MONA (``-q -u -w``, as ltlf2dfa does) on a program in a private temp directory,
+    within ``timeout`` seconds and ``memory_limit_mb()`` MiB of address space."""
     exe = mona_path()
     if exe is None:
         raise SciltlError(f"the MONA backend needs the `mona` program, which is not on PATH: "
@@ -123,11 +148,19 @@ def run_mona(program: str, timeout: float | None = 30.0) -> str:
         with open(path, "w", encoding="utf-8") as fh:
             fh.write(program)
         try:
+            mb = memory_limit_mb()
             res = subprocess.run([exe, "-q", "-u", "-w", path], capture_output=True, text=True,
-                                 timeout=timeout, cwd=tmp)
+                                 timeout=timeout, cwd=tmp, preexec_fn=_limit_memory(mb))
         except subprocess.TimeoutExpired:
             raise SciltlError(f"MONA did not finish within {timeout} s; raise the timeout or "
                               f"use --backend native") from None
+    out_of_memory = res.returncode != 0 and (
+        res.returncode < 0 or any(w in (res.stderr + res.stdout).lower()
+                                  for w in ("memory", "alloc", "bad_alloc")))
+    if out_of_memory:
+        raise SciltlError(f"MONA stopped (exit status {res.returncode}), most likely at its memory "
+                          f"limit of {mb} MiB; raise SCILTL_MONA_MEMORY_MB or use --backend "
+                          f"native")
     if res.returncode != 0 or "Transitions:" not in res.stdout:
         msg = (res.stderr.strip() or res.stdout.strip()).splitlines()
         raise SciltlError("MONA failed: " + (" / ".join(msg[-3:]) if msg else

@@ -30,6 +30,7 @@ from numba import njit
 
 from ..compiler.dfa import DFA
 from .belief import SparseBelief
+from .episodes import MAX_TREE_NODES
 from .labeling_eval import CompiledLabeling, compile_labeling
 from .labels import Labeling
 from .model import Model
@@ -1025,6 +1026,8 @@ class MCTSEngine:
                 if time.perf_counter() - t0 >= time_budget:
                     break
                 want = 256 if sims is None else min(256, sims - done)
+                # A time budget alone must not grow the tree without bound: stop at the cap.
+                want = min(want, MAX_TREE_NODES - 1 - self.n_nodes)
             else:
                 want = sims - done
             if want <= 0:

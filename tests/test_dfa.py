@@ -128,7 +128,7 @@ def _agree(seed: int, n: int) -> None:
 @pytest.mark.mona
 @needs_mona
 def test_backends_agree_random() -> None:
-    _agree(seed=1, n=300)
+    _agree(seed=1, n=2000)   # "a few thousand" with the 3000 of the slow run
 
 
 @pytest.mark.mona

@@ -121,17 +121,30 @@ class DaskEngine:
 
     def episodes(self, model: Model, cl: CompiledLabeling, dfa: DFA, settings: MCTSSettings,
                  indices: list[int], seed: int, horizon: int) -> Iterator:
-        """Submit every episode; yield results as they finish (``as_completed``)."""
+        """Run the episodes on the cluster; yield results as they finish (``as_completed``)."""
         distributed = _import_distributed()
         if not indices:
             return
         payload = self.client.scatter((model, cl, dfa, settings), broadcast=True, hash=False)
         tag = uuid.uuid4().hex[:8]      # a fresh key space per experiment on a shared cluster
-        futures = [self.client.submit(_episode_task, payload, int(seed), int(horizon), int(i),
+
+        def submit(i: int):
+            return self.client.submit(_episode_task, payload, int(seed), int(horizon), int(i),
                                       key=f"sciltl-episode-{tag}-{i}", pure=False, retries=2)
-                   for i in indices]
+
+        # A few episodes in flight per worker, the next submitted as one finishes: episodes
+        # differ a lot in length, and this keeps every worker busy to the end.
+        window = max(2, 2 * self.n_workers)
+        queue = list(indices)
+        futures = [submit(i) for i in queue[:window]]
+        queue = queue[window:]
+        pending = distributed.as_completed(futures)
         try:
-            for fut in distributed.as_completed(futures):
+            for fut in pending:
+                if queue:
+                    nxt = submit(queue.pop(0))
+                    futures.append(nxt)
+                    pending.add(nxt)
                 try:
                     yield fut.result()
                 except distributed.KilledWorker as e:

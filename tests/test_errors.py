@@ -146,3 +146,15 @@ def test_model_errors_do_not_enumerate_when_names_are_wrong(tmp_path, capsys):
     assert main(["check", str(f)]) == 1
     err = capsys.readouterr().err
     assert "has 1099511627776 states, more than the limit" in err
+
+
+def test_model_and_predicate_errors_are_reported_together(tmp_path, capsys):
+    f = tmp_path / "both.sciltl"
+    f.write_text("pomdp m {\n  var x : 0..3 = 0;\n  action up { x' = x + 1; }\n"
+                 "  observations none;\n  observe { otherwise => none; }\n}\n"
+                 "pred done := P(y == 1) > 0;\nspec s := F P(x == 3) >= 1 & G P(x == 0) >= 1;\n")
+    assert main(["check", str(f)]) == 1
+    heads = [l for l in capsys.readouterr().err.splitlines() if ": error: " in l]
+    assert [h.split(": error: ")[1].split(" ")[0] for h in heads] == ["`x'`", "unknown", "spec"]
+    assert heads[0].startswith(f"{f}:3:20:") and heads[1].startswith(f"{f}:7:16:")
+    assert heads[2].startswith(f"{f}:8:30:")

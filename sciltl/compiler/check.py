@@ -182,7 +182,13 @@ class Checker:
                 self.bag.extend(e)
         self.bag.raise_if_any()
         model = self._model(models)
-        view = view_of(model, self.symbols)
+        if model is None:
+            # The model has errors, already collected. Check the predicates and specs on one
+            # probe state anyway: their own errors are independent and are reported with the
+            # model's (the atoms built on the probe are thrown away).
+            view = self._probe_view
+        else:
+            view = view_of(model, self.symbols)
         checked_preds, pred_vals = self._preds(preds, view)
         checked_specs = self._specs(specs, view, pred_vals)
         self.bag.raise_if_any()
@@ -215,7 +221,8 @@ class Checker:
         return out
 
     # ---- the model -------------------------------------------------------------------------
-    def _model(self, models: list[A.Node]) -> Model:
+    def _model(self, models: list[A.Node]) -> Model | None:
+        """The model; None when an inline model has errors (collected in the bag)."""
         if self.model_path is not None:
             return self._load(self.model_path, None)
         if not models:
@@ -233,7 +240,12 @@ class Checker:
         sc = Scope(self.consts, self.defs, self.symbols, where="the model")
         sk = skeleton(m, self.ev, sc, self.symbols, self.bag)
         self.bag.raise_if_any()
-        model, _space = build_model(sk, self.ev, sc)
+        try:
+            model, _space = build_model(sk, self.ev, sc)
+        except SciltlError as e:
+            self.bag.extend(e)
+            self._probe_view = _probe_view(sk, self.ev)
+            return None
         return model
 
     def _load(self, path: str, span: Span | None) -> Model:
@@ -335,6 +347,21 @@ class Checker:
             if not bad:
                 out[name] = Spec(name, f, to_nnf(f), d.name_span)
         return out
+
+
+def _probe_view(sk, ev: Evaluator) -> ModelView:
+    """A one-state stand-in for a model that failed to build: names and types of predicates can
+    still be checked against it (state references are still checked against the domains)."""
+    from .model_build import StateSpace
+
+    space = StateSpace(sk, np.zeros(1, dtype=np.int64))
+
+    def state_index(vals: list[V], span: Span | None) -> int:
+        space.const_state(vals, span, ev)
+        return 0
+
+    return ModelView(1, tuple(v.name for v in sk.vars), space.env(), state_index,
+                     single_var="state" if sk.explicit else None)
 
 
 def _plain(v: V) -> Any:

@@ -488,3 +488,18 @@ def test_mona_memory_limit_is_a_clear_error(monkeypatch):
     monkeypatch.setenv("SCILTL_MONA_MEMORY_MB", "lots")
     with pytest.raises(SciltlError, match="whole number of MiB"):
         build_symbolic(f, "mona", 60)
+
+
+def test_native_timeout_covers_products_and_minimization():
+    """A conjunction of many temporal parts spends its time in products; the timeout holds."""
+    import time as _time
+    from sciltl.compiler.ltl import And, Eventually, Next, Prop, Until, conj
+    ps = [Prop(f"p{i}") for i in range(12)]
+    f = conj(*[Until(ps[i], And(ps[(i + 1) % 12], Next(Eventually(ps[(i + 5) % 12]))))
+               for i in range(12)])
+    t0 = _time.monotonic()
+    try:
+        build_dfa(f, "native", timeout=0.5)
+    except SciltlError as e:
+        assert "timeout" in str(e)
+    assert _time.monotonic() - t0 < 5.0

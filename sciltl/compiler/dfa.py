@@ -16,6 +16,7 @@ fit in memory there.
 """
 from __future__ import annotations
 
+import time
 from collections import deque
 from dataclasses import dataclass, field
 from typing import Any, Iterable, Sequence
@@ -104,9 +105,11 @@ class DFA:
         if self.trap != -1 and not is_trap(d, self.accepting, self.trap):
             raise ValueError(f"state {self.trap} is marked as trap but can reach acceptance")
 
-    def minimized(self) -> "DFA":
-        """The minimal complete DFA of the same language, numbered canonically, trap marked."""
-        delta, acc = minimize_arrays(self.delta, self.accepting, self.init)
+    def minimized(self, deadline: float | None = None) -> "DFA":
+        """The minimal complete DFA of the same language, numbered canonically, trap marked.
+
+        ``deadline`` (a ``time.monotonic()`` value) stops a long minimization with an error."""
+        delta, acc = minimize_arrays(self.delta, self.accepting, self.init, deadline)
         return DFA(tuple(self.props), delta, 0, acc, find_trap(delta, acc))
 
     def with_props(self, props: Sequence[str]) -> "DFA":
@@ -219,8 +222,14 @@ def renumber(delta: np.ndarray, accepting: np.ndarray, order: np.ndarray
     return d, accepting[order].astype(bool)
 
 
-def minimize_arrays(delta: np.ndarray, accepting: np.ndarray, init: int
-                    ) -> tuple[np.ndarray, np.ndarray]:
+def check_deadline(deadline: float | None) -> None:
+    """Raise the construction's timeout error once ``time.monotonic()`` passes ``deadline``."""
+    if deadline is not None and time.monotonic() > deadline:
+        raise SciltlError("the DFA construction exceeded its timeout (raise --timeout)")
+
+
+def minimize_arrays(delta: np.ndarray, accepting: np.ndarray, init: int,
+                    deadline: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Minimize a complete DFA (Moore's partition refinement, vectorized over letters).
 
     Returns ``(delta, accepting)`` of the minimal DFA with canonical numbering: initial state 0,
@@ -233,6 +242,7 @@ def minimize_arrays(delta: np.ndarray, accepting: np.ndarray, init: int
     block = acc.astype(np.int64)
     n_blocks = len(np.unique(block))
     while True:
+        check_deadline(deadline)
         sig = np.concatenate([block[:, None], block[d]], axis=1)
         _, inv = np.unique(sig, axis=0, return_inverse=True)
         inv = inv.ravel()
@@ -250,9 +260,10 @@ def minimize_arrays(delta: np.ndarray, accepting: np.ndarray, init: int
     return renumber(qd, qacc, order)
 
 
-def product(a: DFA, b: DFA, op: str) -> DFA:
+def product(a: DFA, b: DFA, op: str, deadline: float | None = None) -> DFA:
     """The minimal DFA of ``L(a) op L(b)`` on non-empty words, ``op`` in ``and or implies iff
-    xor``; also ``not`` (``b`` ignored). Both must have the same ``props``."""
+    xor``; also ``not`` (``b`` ignored). Both must have the same ``props``. ``deadline`` (a
+    ``time.monotonic()`` value) stops a long construction with an error."""
     ops = {"and": np.logical_and, "or": np.logical_or, "iff": np.equal, "xor": np.not_equal,
            "implies": lambda x, y: np.logical_or(~x, y)}
     if op == "not":
@@ -268,6 +279,7 @@ def product(a: DFA, b: DFA, op: str) -> DFA:
         while i < len(order):
             if not i & 255:
                 check_table_size(len(order), len(a.props))
+            check_deadline(deadline)   # a row can have 2**20 letters: check at every one
             p, q = order[i]
             codes = a.delta[p].astype(np.int64) * nb + b.delta[q]
             uniq, inv = np.unique(codes, return_inverse=True)
@@ -291,7 +303,7 @@ def product(a: DFA, b: DFA, op: str) -> DFA:
     init = a.init if op == "not" else 0
     delta = np.vstack([delta, delta[init][None, :]])
     acc = np.append(acc, False)
-    return DFA(tuple(a.props), delta.astype(np.int32), n, acc).minimized()
+    return DFA(tuple(a.props), delta.astype(np.int32), n, acc).minimized(deadline)
 
 
 def product_pairs(a: DFA, b: DFA) -> tuple[list[tuple[int, int]], dict]:
@@ -389,7 +401,7 @@ class SymbolicDFA:
     def n_states(self) -> int:
         return len(self.trans)
 
-    def to_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+    def to_arrays(self, deadline: float | None = None) -> tuple[np.ndarray, np.ndarray]:
         """Explicit ``(delta, accepting)``; only sensible for a modest number of propositions."""
         n = len(self.props)
         check_table_size(self.n_states, n)
@@ -402,6 +414,7 @@ class SymbolicDFA:
             for (care, val), t in row:
                 groups.setdefault(care, []).append((q, val, t))
         for care, items in groups.items():
+            check_deadline(deadline)
             sub = cube_letters((care, 0), n)
             arr = np.asarray(items, dtype=np.int64)
             delta[arr[:, 0:1], arr[:, 1:2] | sub[None, :]] = arr[:, 2:3]
@@ -410,12 +423,12 @@ class SymbolicDFA:
             raise ValueError(f"symbolic DFA is not complete at state {q}")
         return delta, np.asarray(self.accepting, dtype=bool)
 
-    def to_dfa(self) -> DFA:
-        """The minimal, canonical explicit DFA."""
-        delta, acc = self.to_arrays()
+    def to_dfa(self, deadline: float | None = None) -> DFA:
+        """The minimal, canonical explicit DFA (``deadline`` as in ``DFA.minimized``)."""
+        delta, acc = self.to_arrays(deadline)
         if acc[self.init]:
             raise ValueError("the initial state accepts; normalize the empty trace first")
-        return DFA(tuple(self.props), delta, self.init, acc).minimized()
+        return DFA(tuple(self.props), delta, self.init, acc).minimized(deadline)
 
 
 def symbolic_distinguishing_word(a: SymbolicDFA, b: SymbolicDFA) -> list[Cube] | None:

@@ -6,6 +6,8 @@ equivalent formulas give identical DFAs.
 """
 from __future__ import annotations
 
+import time
+
 from typing import Sequence
 
 from ..diagnostics import SciltlError
@@ -65,7 +67,8 @@ def build_dfa(formula: Formula, backend: str = "auto", timeout: float | None = 3
         raise SciltlError(f"{len(alphabet)} propositions: the explicit DFA would need "
                           f"2**{len(alphabet)} letters per state; abstract the formula to fewer "
                           f"propositions (at most {EXPLICIT_MAX_PROPS})")
-    return mona.build_symbolic(formula, alphabet, timeout).to_dfa()
+    deadline = None if timeout is None else time.monotonic() + timeout
+    return mona.build_symbolic(formula, alphabet, timeout).to_dfa(deadline)
 
 
 __all__ = ["BACKENDS", "build_dfa", "build_symbolic", "resolve_backend"]

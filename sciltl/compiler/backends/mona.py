@@ -18,6 +18,7 @@ import re
 import shutil
 import subprocess
 import tempfile
+import time
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -243,6 +244,13 @@ def to_symbolic(m: MonaAutomaton, props: Sequence[str]) -> SymbolicDFA:
 
 def build_symbolic(formula: Formula, props: Sequence[str], timeout: float | None = 30.0
                    ) -> SymbolicDFA:
-    """The (unminimized) DFA of ``formula`` through ltlf2dfa + MONA."""
+    """The (unminimized) DFA of ``formula`` through ltlf2dfa + MONA; ``timeout`` bounds MONA's
+    run and the reading of its output (which can take as long for a large automaton)."""
+    from ..dfa import check_deadline
+
+    deadline = None if timeout is None else time.monotonic() + timeout
     out = run_mona(mona_program(formula, props), timeout)
-    return to_symbolic(parse_mona_output(out), props)
+    check_deadline(deadline)
+    raw = parse_mona_output(out)
+    check_deadline(deadline)
+    return to_symbolic(raw, props)

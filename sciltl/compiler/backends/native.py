@@ -395,12 +395,12 @@ def build_dfa(formula: Formula, props: Sequence[str], timeout: float | None = 30
         if isinstance(f, Not) and not is_temporal_free(f):
             a = go(f.arg)
             left()
-            return product(a, a, "not")
+            return product(a, a, "not", deadline)
         if type(f) in _OPS and not is_temporal_free(f):
             a, b = align(go(f.left), go(f.right))
-            left()   # products and minimization are not interruptible; check between them
-            return product(a, b, _OPS[type(f)])
+            left()
+            return product(a, b, _OPS[type(f)], deadline)
         own = tuple(sorted(formula_props(f), key=rank.__getitem__))
-        return build_symbolic(f, own, left()).to_dfa()
+        return build_symbolic(f, own, left()).to_dfa(deadline)
 
     return go(formula).with_props(props)

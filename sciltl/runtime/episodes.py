@@ -16,7 +16,7 @@ import math
 import multiprocessing as mp
 import signal
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import Callable, Iterable, Iterator
 
 import numpy as np
@@ -164,6 +164,8 @@ def iter_episodes(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
         else compile_labeling(labeling, model.n_states)
     check_limits(model, settings)
     todo = [int(i) for i in indices]
+    if todo and scheduler is None:
+        warm_up(model, cl, dfa, settings)
     if scheduler is not None:
         from .distributed import DaskEngine
 
@@ -174,6 +176,18 @@ def iter_episodes(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
             yield run_episode(model, cl, dfa, settings, seed, horizon, i)
     else:
         yield from _pool_episodes(model, cl, dfa, settings, todo, seed, horizon, jobs)
+
+
+def warm_up(model: Model, cl: CompiledLabeling, dfa: DFA, settings: MCTSSettings) -> None:
+    """Compile (or load from numba's cache) the search code before any decision is timed;
+    forked workers inherit it. Draws from a generator of its own: no run's result changes."""
+    ctl = Controller.from_settings(model, cl, dfa, replace(settings, sims=1, time_budget=None,
+                                                           reuse=False), seed=0)
+    if not ctl.done:
+        try:
+            ctl.act()
+        except SciltlError:
+            pass   # a stuck prior belief: run_episode reports it
 
 
 MAX_WORKER_DEATHS = 2   # an episode whose worker dies this often is an error, not bad luck

@@ -17,7 +17,7 @@ import numpy as np
 from . import ast as A
 from . import ltl
 from .cosafe import cosafe_violations
-from .diagnostics import Diagnostic, DiagnosticBag, SciltlError, SourceMap, Span
+from .diagnostics import Diagnostic, DiagnosticBag, SciltlError, SourceMap, Span, read_text
 from .evaluate import Evaluator, ModelView, Scope, V
 from .model_build import build_model, skeleton
 from .nnf import to_nnf
@@ -394,10 +394,4 @@ def check_file(path: str | Path, sets: dict[str, str] | None = None,
     if p.suffix.lower() in (".yaml", ".yml", ".pomdp"):
         raise SciltlError(f"{p} is a model file, not a .sciltl spec: write the predicates and "
                           f"specs in a .sciltl file and pass the model with --model {p}")
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SciltlError(f"no such file: {p}") from None
-    except (UnicodeDecodeError, OSError) as e:
-        raise SciltlError(f"cannot read {p}: {e}") from None
-    return check_text(text, str(path), sets, model_path)
+    return check_text(read_text(p), str(path), sets, model_path)

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 
 
 @dataclass(frozen=True)
@@ -94,3 +95,21 @@ class DiagnosticBag:
 
     def __bool__(self) -> bool:
         return bool(self.items)
+
+
+def read_text(path: "str | Path", what: str = "file") -> str:
+    """A user's file as text; missing, unreadable or not UTF-8 is a ``SciltlError``."""
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise SciltlError(f"no such {what}: {p}") from None
+    except IsADirectoryError:
+        raise SciltlError(f"{p}: is a directory, not a {what}") from None
+    except UnicodeDecodeError as e:
+        raise SciltlError(f"{p}: not a UTF-8 text file ({e.reason} at byte {e.start})") from None
+    except OSError as e:
+        raise SciltlError(f"cannot read {p}: {e.strerror or e}") from None
+    # A byte-order mark some editors write is not part of the text.
+    return text[1:] if text.startswith("\ufeff") else text
+

@@ -14,7 +14,7 @@ import lark
 from lark import Lark, Token, Transformer, v_args
 
 from . import ast as A
-from .diagnostics import SciltlError, Span
+from .diagnostics import SciltlError, Span, read_text
 
 _NOT = {"!": "!", "not": "!"}
 _BIN = {"and": "&", "&": "&", "or": "|", "|": "|"}
@@ -345,15 +345,7 @@ def parse(text: str, file: str = "<input>") -> A.Program:
 
 def parse_file(path: str | Path) -> tuple[A.Program, str]:
     """Read and parse a file; returns the program and its text."""
-    p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise SciltlError(f"no such file: {p}") from None
-    except UnicodeDecodeError as e:
-        raise SciltlError(f"{p}: not UTF-8 text ({e.reason} at byte {e.start})") from None
-    except OSError as e:
-        raise SciltlError(f"cannot read {p}: {e.strerror}") from None
+    text = read_text(path)
     return parse(text, str(path)), text
 
 

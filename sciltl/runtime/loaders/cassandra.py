@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from sciltl.compiler.diagnostics import SciltlError, Span
+from sciltl.compiler.diagnostics import SciltlError, Span, read_text
 from sciltl.runtime.model import ROW_TOL, Model
 from sciltl.runtime.validate import validate_model
 
@@ -491,8 +491,5 @@ def _stem(file: str) -> str:
 def load_cassandra(path: str | Path) -> Model:
     """Read a ``.POMDP`` file; the model's name is the file's stem (``tiger.95`` for tiger.95.POMDP)."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise SciltlError(f"{path}: not a text file ({e.reason} at byte {e.start})") from None
+    text = read_text(path, "model file")
     return parse_cassandra(text, str(path), path.stem)

@@ -24,7 +24,7 @@ from typing import IO, Any
 import numpy as np
 import yaml
 
-from sciltl.compiler.diagnostics import Diagnostic, SciltlError, Span
+from sciltl.compiler.diagnostics import Diagnostic, SciltlError, Span, read_text
 from sciltl.runtime.model import Model
 from sciltl.runtime.validate import validate_model
 
@@ -775,10 +775,7 @@ def states_name(var_names: tuple[str, ...], domains: tuple[tuple, ...], values: 
 def load_yaml(path: str | Path) -> Model:
     """Read a YAML model file (docs/model-yaml.md); its name defaults to the file's stem."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError as e:
-        raise SciltlError(f"{path}: not a UTF-8 text file ({e.reason} at byte {e.start})") from None
+    text = read_text(path, "model file")
     return _parse(text, str(path), path.stem)
 
 

@@ -19,7 +19,7 @@ from . import ltl
 from .cosafe import cosafe_violations
 from .diagnostics import Diagnostic, DiagnosticBag, SciltlError, SourceMap, Span, read_text
 from .evaluate import Evaluator, ModelView, Scope, V
-from .model_build import build_model, skeleton
+from .model_build import build_model, probe_view, skeleton
 from .nnf import to_nnf
 from .predicates import BConst, BeliefPred
 from ..runtime.model import Model
@@ -241,10 +241,10 @@ class Checker:
         sk = skeleton(m, self.ev, sc, self.symbols, self.bag)
         self.bag.raise_if_any()
         try:
-            model, _space = build_model(sk, self.ev, sc)
+            model = build_model(sk, self.ev, sc)
         except SciltlError as e:
             self.bag.extend(e)
-            self._probe_view = _probe_view(sk, self.ev)
+            self._probe_view = probe_view(sk, self.ev)
             return None
         return model
 
@@ -347,21 +347,6 @@ class Checker:
             if not bad:
                 out[name] = Spec(name, f, to_nnf(f), d.name_span)
         return out
-
-
-def _probe_view(sk, ev: Evaluator) -> ModelView:
-    """A one-state stand-in for a model that failed to build: names and types of predicates can
-    still be checked against it (state references are still checked against the domains)."""
-    from .model_build import StateSpace
-
-    space = StateSpace(sk, np.zeros(1, dtype=np.int64))
-
-    def state_index(vals: list[V], span: Span | None) -> int:
-        space.const_state(vals, span, ev)
-        return 0
-
-    return ModelView(1, tuple(v.name for v in sk.vars), space.env(), state_index,
-                     single_var="state" if sk.explicit else None)
 
 
 def _plain(v: V) -> Any:

@@ -19,9 +19,6 @@ class Span:
         return f"{self.file}:{self.line}:{self.col}"
 
 
-NO_SPAN = Span("<none>", 0, 0, 0, 0)
-
-
 @dataclass
 class Diagnostic:
     """One error (or note) about a place in a source."""

@@ -314,10 +314,9 @@ class Evaluator:
         idx = np.flatnonzero(lf.p)
         atom = LinAtom(tuple(int(i) for i in idx), tuple(float(x) for x in lf.p[idx]), op,
                        float(c))
-        if not idx.size:
-            from .predicates import BConst as _BC
+        if not idx.size:   # every coefficient cancelled: a constant comparison
             from ..runtime.labels import holds
-            return V("bpred", _BC(bool(holds(op, 0.0, c))))
+            return V("bpred", BConst(bool(holds(op, 0.0, c))))
         return V("bpred", atom)
 
     # ---- logic ------------------------------------------------------------------------------

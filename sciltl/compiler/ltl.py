@@ -133,7 +133,6 @@ class BoundedEventually(Formula):
 
 
 TEMPORAL = (Next, WeakNext, Until, Release, WeakUntil, Eventually, Always, BoundedEventually)
-BOOLEAN = (Not, And, Or, Implies, Iff)
 
 
 def rebuild(f: Formula, children: tuple[Formula, ...]) -> Formula:
@@ -167,10 +166,6 @@ def props(f: Formula) -> list[str]:
         if isinstance(g, Prop):
             seen.setdefault(g.name, None)
     return list(seen)
-
-
-def size(f: Formula) -> int:
-    return sum(1 for _ in walk(f))
 
 
 def conj(*fs: Formula) -> Formula:

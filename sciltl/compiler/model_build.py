@@ -260,10 +260,16 @@ class StateSpace:
         return s
 
 
-def model_view(space: StateSpace, ev: Evaluator) -> ModelView:
-    sk = space.sk
-    return ModelView(space.n_total, tuple(v.name for v in sk.vars), space.env(),
-                     lambda vals, span: space.const_state(vals, span, ev),
+def probe_view(sk: ModelSkeleton, ev: Evaluator) -> ModelView:
+    """A one-state stand-in for a model that failed to build: predicates' names and types can
+    still be checked against it (state references still against the domains)."""
+    space = StateSpace(sk, np.zeros(1, dtype=np.int64))
+
+    def state_index(vals: list[V], span: Span | None) -> int:
+        space.const_state(vals, span, ev)
+        return 0
+
+    return ModelView(1, tuple(v.name for v in sk.vars), space.env(), state_index,
                      single_var="state" if sk.explicit else None)
 
 
@@ -571,7 +577,7 @@ class _Builder:
         return dist
 
 
-def build_model(sk: ModelSkeleton, ev: Evaluator, sc: Scope) -> tuple[Model, StateSpace]:
+def build_model(sk: ModelSkeleton, ev: Evaluator, sc: Scope) -> Model:
     """Check the model on a probe state, then enumerate it and build the arrays.
 
     A model declared ``pomdp NAME reachable { ... }`` keeps only the states reachable from the
@@ -587,7 +593,7 @@ def build_model(sk: ModelSkeleton, ev: Evaluator, sc: Scope) -> tuple[Model, Sta
     model = _run(b, sk, bag)
     bag.raise_if_any()
     assert model is not None
-    return model, space
+    return model
 
 
 def _init_candidates(sk: ModelSkeleton, ev: Evaluator, sc: Scope, bag: DiagnosticBag) -> np.ndarray:

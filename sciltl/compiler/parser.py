@@ -173,9 +173,6 @@ class _Build(Transformer):
     def weighted(self, meta, ch):
         return (ch[0], ch[1])
 
-    def choice(self, meta, ch):  # pragma: no cover - every alternative is aliased
-        return ch[0]
-
     def table_stmt(self, meta, ch):
         kind, rows = ch[1]
         return A.Table(str(ch[0]), kind, rows, span=self._s(meta))

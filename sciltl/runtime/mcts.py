@@ -103,27 +103,6 @@ def _randint(st, n):
 # Beliefs and labels on supports.
 
 @njit(cache=True)
-def _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched):
-    """Accumulate ``Σ_s b(s) T(s, a, ·)`` into ``acc``; returns how many states were touched.
-
-    ``inset`` marks touched states so each appears once in ``touched``; callers reset both.
-    Branch-free: every successor is written at ``touched[nt]`` and ``nt`` moves only for a new
-    one (``touched`` has one spare slot); whether a successor is new is irregular, and the
-    mispredicted branch cost more than the whole rest of the loop."""
-    nt = 0
-    for k in range(blen):
-        s = bidx[boff + k]
-        p = bp[boff + k]
-        for e in range(T_ptr[a, s], T_ptr[a, s + 1]):
-            j = T_idx[e]
-            touched[nt] = j
-            nt += 1 - inset[j]
-            inset[j] = 1
-            acc[j] += p * T_p[e]
-    return nt
-
-
-@njit(cache=True)
 def _scatter_ell(bidx, bp, boff, blen, scale, a, E_idx, E_p, E_lo, E_hi, acc):
     """``acc += Σ_s scale·b(s) T(s, a, ·)`` over padded rows; returns the range of
     successors touched and the number of entries read."""
@@ -167,21 +146,62 @@ def _scatter_csr(bidx, bp, boff, blen, scale, a, T_ptr, T_idx, T_p, acc):
 @njit(cache=True)
 def _harvest_range(lo, hi, Ow, acc, didx, dp, doff):
     """Read the merged successors back from ``acc[lo:hi+1]`` (and zero it), weighted by the
-    observation likelihoods ``Ow``: the positive ones go to ``d[doff:]`` in index order."""
+    observation likelihoods ``Ow``: the positive ones go to ``d[doff:]`` in index order.
+
+    Four lanes of total, max and min: with one, every entry waited for the previous one's
+    floating-point add (4 cycles each; on a 16×16 grid the range is ~256 wide). The lanes'
+    totals are added once at the end, a fixed order: the same input gives the same bits."""
     n = 0
-    tot = 0.0
-    vmax = 0.0
-    vmin = np.inf
-    for j in range(lo, hi + 1):
-        v = acc[j] * Ow[j]
+    t0 = t1 = t2 = t3 = 0.0
+    x0 = x1 = x2 = x3 = 0.0
+    m0 = m1 = m2 = m3 = np.inf
+    j = lo
+    while j + 3 <= hi:
+        v0 = acc[j] * Ow[j]
+        v1 = acc[j + 1] * Ow[j + 1]
+        v2 = acc[j + 2] * Ow[j + 2]
+        v3 = acc[j + 3] * Ow[j + 3]
         acc[j] = 0.0
-        didx[doff + n] = j     # branch-free (room: doff + n < len(didx))
-        dp[doff + n] = v
-        n += v > 0.0
-        tot += v
-        vmax = max(vmax, v)
-        vmin = min(vmin, v if v > 0.0 else np.inf)
-    return n, tot, vmax, vmin
+        acc[j + 1] = 0.0
+        acc[j + 2] = 0.0
+        acc[j + 3] = 0.0
+        didx[doff + n] = j     # branch-free (room: doff + n + 3 < len(didx))
+        dp[doff + n] = v0
+        n += v0 > 0.0
+        didx[doff + n] = j + 1
+        dp[doff + n] = v1
+        n += v1 > 0.0
+        didx[doff + n] = j + 2
+        dp[doff + n] = v2
+        n += v2 > 0.0
+        didx[doff + n] = j + 3
+        dp[doff + n] = v3
+        n += v3 > 0.0
+        t0 += v0
+        t1 += v1
+        t2 += v2
+        t3 += v3
+        x0 = max(x0, v0)
+        x1 = max(x1, v1)
+        x2 = max(x2, v2)
+        x3 = max(x3, v3)
+        m0 = min(m0, v0 if v0 > 0.0 else np.inf)
+        m1 = min(m1, v1 if v1 > 0.0 else np.inf)
+        m2 = min(m2, v2 if v2 > 0.0 else np.inf)
+        m3 = min(m3, v3 if v3 > 0.0 else np.inf)
+        j += 4
+    while j <= hi:
+        v0 = acc[j] * Ow[j]
+        acc[j] = 0.0
+        didx[doff + n] = j
+        dp[doff + n] = v0
+        n += v0 > 0.0
+        t0 += v0
+        x0 = max(x0, v0)
+        m0 = min(m0, v0 if v0 > 0.0 else np.inf)
+        j += 1
+    return n, (t0 + t1) + (t2 + t3), max(max(x0, x1), max(x2, x3)), \
+        min(min(m0, m1), min(m2, m3))
 
 
 @njit(cache=True)
@@ -258,23 +278,6 @@ def _bupdate(bidx, bp, boff, blen, a, o, T_ptr, T_idx, T_p, E_idx, E_p, E_lo, E_
     return n
 
 
-@njit(cache=True)
-def _predict(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched, didx, dp):
-    """The predicted belief (before the observation) at ``d[0:]``; returns its size."""
-    nt = _scatter(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched)
-    n = 0
-    for k in range(nt):
-        j = touched[k]
-        v = acc[j]
-        acc[j] = 0.0
-        inset[j] = 0
-        if v > 0.0:
-            didx[n] = j
-            dp[n] = v
-            n += 1
-    return n
-
-
 @njit(cache=True, inline="always")
 def _holds(op, v, c, eps):
     if op == 0:
@@ -317,7 +320,8 @@ def _run_programs(prog_op, prog_arg, prop_start, truth, stack):
 
 
 @njit(cache=True, inline="always")
-def _letter(bidx, bp, boff, blen, tot, vmax, vmin, have_ext, inv_ptr, inv_atom, inv_coef,
+def _letter(bidx, bp, boff, blen, slo, shi, tot, vmax, vmin, have_ext, inv_ptr, inv_atom,
+            inv_coef,
             atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, prog_op, prog_arg,
             prop_start, prop_atom, simple, eps, val, cnt, truth, stack):
     """The DFA letter of the belief ``b[boff:boff+blen] / tot`` (``tot = 1`` for a normalized
@@ -328,7 +332,9 @@ def _letter(bidx, bp, boff, blen, tot, vmax, vmin, have_ext, inv_ptr, inv_atom, 
     belief) or which one tight pass finds; the others go through the inverted index (which
     leaves those out), so a support state costs only the atoms that really single it out.
     An atom's value is its sum or extreme over the unnormalized entries, divided by ``tot``
-    once (for extremes that is exactly the extreme of the quotients)."""
+    once (for extremes that is exactly the extreme of the quotients). ``[slo, shi]`` holds
+    every support state's index: when the inverted index has no entry in it, its pass is
+    skipped (a grid's landing atom names a block of states the belief is far from)."""
     na = atom_kind.shape[0]
     gmax = vmax
     gmin = vmin
@@ -352,7 +358,7 @@ def _letter(bidx, bp, boff, blen, tot, vmax, vmin, have_ext, inv_ptr, inv_atom, 
                 val[i] = -1.0    # below every probability
             else:
                 val[i] = np.inf  # above every probability
-    if inv_atom.shape[0] > 0:
+    if inv_ptr[shi + 1] > inv_ptr[slo]:
         for k in range(blen):
             s = bidx[boff + k]
             e0 = inv_ptr[s]
@@ -443,23 +449,37 @@ def _sample_O(a, s2, O, st):
 # Rollouts.
 
 @njit(cache=True)
-def _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
-            inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all,
-            any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps, delta, dist, acc,
-            inset, touched, val, cnt, truth, stack, cand, pidx, pp, st):
+def _greedy(bidx, bp, boff, blen, scale, q, ok, has_avail, T_ptr, T_idx, T_p, E_idx, E_p,
+            E_lo, E_hi, ell, ones, inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c,
+            atom_size, atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps,
+            delta, dist, acc, val, cnt, truth, stack, cand, pidx, pp, st):
     """The informed rollout choice: uniform over the allowed actions whose predicted belief
     (after the action, before the observation) has a letter that takes the DFA closest to
-    acceptance (distance in the DFA graph; the trap is farthest)."""
+    acceptance (distance in the DFA graph; the trap is farthest).
+
+    The prediction is the update's own pass with every observation likelihood 1 (``ones``),
+    on the rollout's unnormalized belief (``scale``), judged by its total like a real step."""
     A = ok.shape[0]
     best = 1 << 30
     nbest = 0
     for a in range(A):
         if has_avail and ok[a] == 0:
             continue
-        n = _predict(bidx, bp, boff, blen, a, T_ptr, T_idx, T_p, acc, inset, touched, pidx, pp)
-        m = _letter(pidx, pp, 0, n, 1.0, 0.0, 0.0, False, inv_ptr, inv_atom, inv_coef,
-                    atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, prog_op, prog_arg,
-                    prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
+        if ell:
+            lo, hi, ne = _scatter_ell(bidx, bp, boff, blen, scale, a, E_idx, E_p, E_lo, E_hi,
+                                      acc)
+        else:
+            lo, hi, ne = _scatter_csr(bidx, bp, boff, blen, scale, a, T_ptr, T_idx, T_p, acc)
+        if hi - lo < 4 * blen + 64:
+            n, tot, vmax, vmin = _harvest_range(lo, hi, ones, acc, pidx, pp, 0)
+        else:
+            n, tot, vmax, vmin = _harvest_edges(bidx, boff, blen, a, T_ptr, T_idx, ones, acc,
+                                                pidx, pp, 0)
+        if n == 0 or not tot > 0.0:   # no successors: a stochastic model has none such
+            n, lo, hi, tot = 0, 0, 0, 1.0
+        m = _letter(pidx, pp, 0, n, lo, hi, tot, vmax, vmin, n > 0, inv_ptr, inv_atom,
+                    inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, prog_op,
+                    prog_arg, prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
         d = dist[delta[q, m]]
         if d < best:
             best = d
@@ -477,7 +497,7 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps,
              inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all,
              any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps,
              delta, accepting, trap, dist,
-             acc, inset, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp, st):
+             acc, ones, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp, st):
     """Return of a rollout from the belief at ``b[boff:boff+blen]`` (DFA state ``q``, hidden
     state ``s``, ``depth`` actions from the root): 1 if acceptance comes within ``dmax``.
 
@@ -500,11 +520,11 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps,
             if nok == 0:
                 return 0.0
         if policy == 1 and (geps <= 0.0 or _rand(st) >= geps):
-            a = _greedy(bidx, bp, boff, blen, q, ok, nok, has_avail, T_ptr, T_idx, T_p,
-                        inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
-                        atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple, eps,
-                        delta, dist, acc, inset, touched, val, cnt, truth, stack, cand, pidx, pp,
-                        st)
+            a = _greedy(bidx, bp, boff, blen, scale, q, ok, has_avail, T_ptr, T_idx, T_p,
+                        E_idx, E_p, E_lo, E_hi, ell, ones, inv_ptr, inv_atom, inv_coef,
+                        atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, prog_op,
+                        prog_arg, prop_start, prop_atom, simple, eps, delta, dist, acc, val,
+                        cnt, truth, stack, cand, pidx, pp, st)
         else:
             a = _randint(st, nok)
             if has_avail:
@@ -532,7 +552,7 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps,
             n = 0
         if n == 0:
             return 0.0
-        m = _letter(rb_idx, rb_p, doff, n, tot, vmax, vmin, True, inv_ptr, inv_atom, inv_coef,
+        m = _letter(rb_idx, rb_p, doff, n, lo, hi, tot, vmax, vmin, True, inv_ptr, inv_atom, inv_coef,
                     atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, prog_op, prog_arg,
                     prop_start, prop_atom, simple, eps, val, cnt, truth, stack)
         q = delta[q, m]
@@ -545,11 +565,6 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps,
         boff = doff
         blen = n
         scale = 1.0 / tot
-        if policy == 1:
-            # the greedy choice predicts from a normalized belief
-            for k in range(n):
-                rb_p[doff + k] = rb_p[doff + k] * scale
-            scale = 1.0
         buf = 1 - buf
         s = s2
         depth += 1
@@ -566,7 +581,7 @@ def _new_root(q, n, model, dfa, scr, tree):
     delta, accepting, trap, dist = dfa
     node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
         act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
-    ok = scr[9]
+    ok = scr[8]
     A = ok.shape[0]
     node_q[0] = q
     node_N[0] = 0
@@ -611,7 +626,7 @@ def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path
     inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, \
         prog_op, prog_arg, prop_start, prop_atom, simple = lab
     delta, accepting, trap, dist = dfa
-    acc, inset, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp = scr
+    acc, ones, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp = scr
     node_q, node_status, node_N, node_boff, node_blen, node_obs, node_sib, \
         act_N, act_V, act_child, act_ok, pool_idx, pool_p, ctr = tree
     S = acc.shape[0]
@@ -699,7 +714,7 @@ def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path
             ctr[1] += n
             q = node_q[node]
             if n > 0:
-                q = delta[q, _letter(pool_idx, pool_p, boff, n, 1.0, 0.0, 0.0, False, inv_ptr,
+                q = delta[q, _letter(pool_idx, pool_p, boff, n, 0, S - 1, 1.0, 0.0, 0.0, False, inv_ptr,
                                      inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
                                      atom_all, any_all, prog_op, prog_arg, prop_start,
                                      prop_atom, simple, eps, val, cnt, truth, stack)]
@@ -731,7 +746,7 @@ def _search(n_sims, dmax, c, policy, geps, model, lab, eps, dfa, scr, tree, path
                              inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
                              atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple,
                              eps, delta, accepting, trap, dist,
-                             acc, inset, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand,
+                             acc, ones, rb_idx, rb_p, val, cnt, truth, stack, ok, cand,
                              pidx, pp, st)
             break
         for k in range(plen):
@@ -750,7 +765,7 @@ def _rollouts(n, s, bidx, bp, blen, q, dmax, policy, geps, model, lab, eps, dfa,
     inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size, atom_all, any_all, \
         prog_op, prog_arg, prop_start, prop_atom, simple = lab
     delta, accepting, trap, dist = dfa
-    acc, inset, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp = scr
+    acc, ones, rb_idx, rb_p, val, cnt, truth, stack, ok, cand, pidx, pp = scr
     tot = 0.0
     for _ in range(n):
         tot += _rollout(s, bidx, bp, 0, blen, q, 0, dmax, policy, geps,
@@ -759,7 +774,7 @@ def _rollouts(n, s, bidx, bp, blen, q, dmax, policy, geps, model, lab, eps, dfa,
                         inv_ptr, inv_atom, inv_coef, atom_kind, atom_op, atom_c, atom_size,
                         atom_all, any_all, prog_op, prog_arg, prop_start, prop_atom, simple,
                         eps, delta, accepting, trap, dist,
-                        acc, inset, touched, rb_idx, rb_p, val, cnt, truth, stack, ok, cand,
+                        acc, ones, rb_idx, rb_p, val, cnt, truth, stack, ok, cand,
                         pidx, pp, st)
     return tot
 
@@ -910,9 +925,11 @@ def labeling_arrays(cl: CompiledLabeling) -> tuple:
 
 def _scratch(S: int, A: int, cl: CompiledLabeling) -> tuple:
     na = max(cl.n_atoms, 1)
-    return (np.zeros(S), np.zeros(S, np.uint8), np.zeros(S + 1, np.int32),
-            np.zeros(2 * S, np.int32), np.zeros(2 * S), np.zeros(na), np.zeros(na, np.int64),
-            np.zeros(na, np.bool_), np.zeros(max(len(cl.prog_op), 1) + 1, np.bool_),
+    # acc, ones (the greedy rollout's prediction: every likelihood 1), the rollout's two
+    # belief buffers, atom values and counts, truths, the program stack, allowed actions,
+    # candidates, the greedy rollout's predicted belief
+    return (np.zeros(S), np.ones(S), np.zeros(2 * S, np.int32), np.zeros(2 * S), np.zeros(na),
+            np.zeros(na, np.int64), np.zeros(na, np.bool_), np.zeros(max(len(cl.prog_op), 1) + 1, np.bool_),
             np.zeros(A, np.uint8), np.zeros(A, np.int32), np.zeros(S, np.int32), np.zeros(S))
 
 
@@ -1141,6 +1158,6 @@ def compiled_update(model: Model, b: SparseBelief, a: int, o: int,
 def compiled_letter(cl: CompiledLabeling, b: SparseBelief) -> int:
     """The engine's letter of ``b``."""
     scr = _scratch(cl.n_states, 1, cl)
-    return int(_letter(b.idx.astype(np.int32), b.p, 0, b.support_size, 1.0, 0.0, 0.0, False,
+    return int(_letter(b.idx.astype(np.int32), b.p, 0, b.support_size, 0, cl.n_states - 1, 1.0, 0.0, 0.0, False,
                        *labeling_arrays(cl),
-                       cl.eps, scr[5], scr[6], scr[7], scr[8]))
+                       cl.eps, scr[4], scr[5], scr[6], scr[7]))

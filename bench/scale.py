@@ -1,17 +1,25 @@
 """Episodes per second on the drone case study: ``--jobs 1``, ``--jobs 2`` and ``local:2``.
 
-    python bench/scale.py                 # 40 runs, 2000 sims, depth 20, horizon 100
-    python bench/scale.py --runs 100 --workers 4
+    python bench/scale.py                 # the paper's 100 runs, 2000 sims, depth 20, 3 rounds
+    python bench/scale.py --runs 40 --rounds 1 --workers 4
 
 The three engines run the same episodes (same seed) and must give the same results, run for
 run; the table gives episodes per second and the ratio to one job. The local cluster's start
 (worker processes, numba's cached machine code loaded once per worker) is timed apart, and
 each engine is warmed on two other episodes first, so the ratios compare steady throughput.
+
+A shared machine's speed drifts by tens of percent within minutes, so the engines take turns:
+each round runs all three (in a rotated order) and its ratios compare runs minutes apart; the
+summary is the median over rounds. Each round also times plain CPU loops, one and then
+``--workers`` at once: on a shared host that ratio, the most any parallel engine can reach,
+has been seen anywhere from 1.3x to 2.0x on two cores. The whole experiment is the unit, tail included: its last
+episodes leave workers idle, which is part of what a parallel run costs.
 """
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import sys
 import time
 from pathlib import Path
@@ -26,13 +34,38 @@ from sciltl.runtime.episodes import iter_episodes  # noqa: E402
 from sciltl.runtime.labeling_eval import compile_labeling  # noqa: E402
 
 
+def _spin(n: int) -> float:
+    """Seconds for a pure-Python loop: the machine's own speed, with no sciltl in it."""
+    t0 = time.perf_counter()
+    x = 0
+    for i in range(n):
+        x += i * i % 7
+    return time.perf_counter() - t0
+
+
+def machine_parallelism(workers: int, n: int = 2_000_000) -> float:
+    """How much faster ``workers`` copies of a pure CPU loop finish at once than one after
+    another, now: what this machine gives the parallel engines at best (a shared host's
+    cores are often not all there)."""
+    import multiprocessing as mp
+
+    one = _spin(n)
+    with mp.get_context("spawn").Pool(workers) as pool:
+        pool.map(_spin, [1000] * workers)      # started and warm
+        t0 = time.perf_counter()
+        pool.map(_spin, [n] * workers)
+        together = time.perf_counter() - t0
+    return workers * one / together
+
+
 def _key(r) -> tuple:
     return (r.index, r.outcome, r.steps, r.actions, r.observations, r.states, r.values)
 
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=40)
+    ap.add_argument("--runs", type=int, default=100)
+    ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--sims", type=int, default=2000)
     ap.add_argument("--depth", type=int, default=20)
     ap.add_argument("--horizon", type=int, default=100)
@@ -52,34 +85,61 @@ def main() -> int:
           f"horizon={a.horizon}, seed={a.seed}; {os.cpu_count()} CPUs "
           f"(load average {os.getloadavg()[0]:.2f})")
 
-    rows, results = [], {}
-    for name, jobs in (("--jobs 1", 1), (f"--jobs {a.workers}", a.workers)):
-        list(iter_episodes(m, cl, c.dfa, st, warm, a.seed, a.horizon, jobs))
-        t0 = time.perf_counter()
-        rs = list(iter_episodes(m, cl, c.dfa, st, idx, a.seed, a.horizon, jobs))
-        rows.append((name, time.perf_counter() - t0, 0.0))
-        results[name] = sorted(map(_key, rs))
-
+    engines: list[tuple[str, object]] = [
+        ("--jobs 1", lambda ix: iter_episodes(m, cl, c.dfa, st, ix, a.seed, a.horizon, 1)),
+        (f"--jobs {a.workers}",
+         lambda ix: iter_episodes(m, cl, c.dfa, st, ix, a.seed, a.horizon, a.workers))]
+    cluster = None
+    start = 0.0
     try:
         from sciltl.runtime.distributed import DaskEngine
         t0 = time.perf_counter()
-        with DaskEngine(f"local:{a.workers}") as eng:
-            start = time.perf_counter() - t0
-            list(eng.episodes(m, cl, c.dfa, st, warm, a.seed, a.horizon))
-            t0 = time.perf_counter()
-            rs = list(eng.episodes(m, cl, c.dfa, st, idx, a.seed, a.horizon))
-            name = f"local:{a.workers}"
-            rows.append((name, time.perf_counter() - t0, start))
-            results[name] = sorted(map(_key, rs))
+        cluster = DaskEngine(f"local:{a.workers}")
+        start = time.perf_counter() - t0
+        engines.append((f"local:{a.workers}",
+                        lambda ix: cluster.episodes(m, cl, c.dfa, st, ix, a.seed, a.horizon)))
+        print(f"local cluster of {a.workers} workers started in {start:.2f} s")
     except Exception as e:    # no dask here: report the others
         print(f"(local cluster skipped: {e})")
 
-    base = rows[0][1]
-    print(f"{'engine':<10} {'wall s':>8} {'episodes/s':>11} {'vs 1 job':>9} {'start s':>8}")
-    for name, wall, start in rows:
-        print(f"{name:<10} {wall:8.2f} {a.runs / wall:11.2f} {base / wall:8.2f}x {start:8.2f}")
+    try:
+        for _, run in engines:
+            list(run(warm))
+        walls: dict[str, list[float]] = {name: [] for name, _ in engines}
+        results: dict[str, list] = {}
+        machine: list[float] = []
+        for r in range(a.rounds):
+            order = engines[r % len(engines):] + engines[:r % len(engines)]
+            for name, run in order:
+                t0 = time.perf_counter()
+                rs = list(run(idx))
+                walls[name].append(time.perf_counter() - t0)
+                key = sorted(map(_key, rs))
+                if results.setdefault(name, key) != key:
+                    print(f"{name}: round {r} differs from its round 0")
+                    results[name] = None
+            machine.append(machine_parallelism(a.workers))
+            base = walls["--jobs 1"][-1]
+            print(f"round {r + 1}: " + ", ".join(
+                f"{name} {w[-1]:.1f} s ({base / w[-1]:.2f}x)" for name, w in walls.items())
+                + f"; {a.workers} plain CPU loops at once: {machine[-1]:.2f}x", flush=True)
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+    ratios = {name: sorted(b / x for b, x in zip(walls["--jobs 1"], w))
+              for name, w in walls.items()}
+    print(f"\n{'engine':<10} {'median s':>9} {'episodes/s':>11} {'vs 1 job':>9} "
+          f"{'range':>13}")
+    for name, w in walls.items():
+        med = statistics.median(w)
+        rr = ratios[name]
+        print(f"{name:<10} {med:9.2f} {a.runs / med:11.2f} "
+              f"{statistics.median(rr):8.2f}x {rr[0]:6.2f}-{rr[-1]:.2f}x")
+    print(f"{a.workers} plain CPU loops at once (the machine's best): median "
+          f"{statistics.median(machine):.2f}x, range {min(machine):.2f}-{max(machine):.2f}x")
     ref = results["--jobs 1"]
-    same = all(v == ref for v in results.values())
+    same = ref is not None and all(v == ref for v in results.values())
     print("results identical run for run:", "yes" if same else "NO")
     return 0 if same else 1
 

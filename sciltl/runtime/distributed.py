@@ -58,6 +58,17 @@ def _episode_task(payload: tuple, seed: int, horizon: int, index: int):
     return run_episode(model, cl, dfa, settings, seed, horizon, index)
 
 
+# Episodes take a second or more each; none of these needs to look more often than this.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",               # event-loop lag check (20 ms)
+    "distributed.admin.system-monitor.interval": "10s",    # psutil samples (500 ms)
+    "distributed.worker.memory.monitor-interval": "1s",    # nanny's memory check (100 ms)
+    "distributed.scheduler.work-stealing-interval": "1s",  # (100 ms)
+    "distributed.scheduler.worker-saturation": 1.0,        # see DaskEngine.episodes
+}
+
+
 class DaskEngine:
     """A Dask client (and, for ``local:N``, its own local cluster) that runs episodes.
 
@@ -77,9 +88,10 @@ class DaskEngine:
                 import dask
 
                 # Loopback only: a local cluster is never reachable from the network. No
-                # dashboard and no sampling profiler: on a few cores they take time from the
-                # workers' episodes.
-                with dask.config.set({"distributed.worker.profile.enabled": False}):
+                # dashboard, no sampling profiler, and the periodic monitors slowed down: with
+                # their defaults an idle 2-worker cluster took 12% of a core (measured with
+                # psutil), time the episodes lose on a small machine.
+                with dask.config.set(LOCAL_CLUSTER_CONFIG):
                     self.cluster = distributed.LocalCluster(
                         n_workers=n, threads_per_worker=1, processes=processes,
                         host="127.0.0.1", dashboard_address=None, silence_logs=level)
@@ -132,24 +144,21 @@ class DaskEngine:
             return self.client.submit(_episode_task, payload, int(seed), int(horizon), int(i),
                                       key=f"sciltl-episode-{tag}-{i}", pure=False, retries=2)
 
-        # A few episodes in flight per worker, the next submitted as one finishes: episodes
-        # differ a lot in length, and this keeps every worker busy to the end.
-        window = max(2, 2 * self.n_workers)
-        queue = list(indices)
-        futures = [submit(i) for i in queue[:window]]
-        queue = queue[window:]
+        # Every episode is submitted at once and the scheduler holds them in its queue,
+        # handing the next one to a worker as soon as it finishes one (a local cluster sets
+        # the worker saturation to 1: one episode per worker thread, none waiting behind a
+        # long one while another worker idles at the end of the run), with no round trip
+        # through this client in between.
+        futures = {submit(i) for i in indices}
         pending = distributed.as_completed(futures)
         try:
             for fut in pending:
-                if queue:
-                    nxt = submit(queue.pop(0))
-                    futures.append(nxt)
-                    pending.add(nxt)
+                futures.discard(fut)    # its result leaves the cluster's memory once read
                 try:
                     yield fut.result()
                 except distributed.KilledWorker as e:
                     raise SciltlError(f"episode {fut.key.rsplit('-', 1)[-1]} killed its workers "
                                       f"repeatedly; giving up ({e})") from None
         finally:
-            self.client.cancel(futures)
+            self.client.cancel(list(futures))
             self.client.cancel([payload])

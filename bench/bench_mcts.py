@@ -50,6 +50,48 @@ def build(N: int, stay: bool = False, diag: bool = True):
     return _BUILT[key]
 
 
+def embedded(N: int = 4, S: int = 65536):
+    """The ``N``×``N`` drone with its states at the middle of ``S`` states, the others never
+    reached (each loops to itself): the same beliefs, supports and trees in a model of ``S``
+    states, to see what the number of states alone costs."""
+    import dataclasses
+
+    import numpy as np
+
+    m, cl, d, _ = build(N)
+    n, A = m.n_states, m.n_actions
+    off = (S - n) // 2
+    indptr, indices, probs = [], [], []
+    for a in range(A):
+        ip = np.asarray(m.T_indptr[a], dtype=np.int64)
+        deg = np.ones(S, np.int64)
+        deg[off:off + n] = np.diff(ip)
+        indptr.append(np.concatenate([[0], np.cumsum(deg)]))
+        idx = np.arange(S, dtype=np.int32)
+        pr = np.ones(S)
+        block = slice(ip[0], ip[-1])
+        indices.append(np.concatenate([idx[:off], m.T_indices[a][block] + off,
+                                       idx[off + n:]]).astype(np.int32))
+        probs.append(np.concatenate([pr[:off], m.T_probs[a][block], pr[off + n:]]))
+    O = np.zeros((A, S, m.n_obs))
+    O[:, :, m.n_obs - 1] = 1.0
+    O[:, off:off + n, :] = m.O
+    init = np.zeros(S)
+    init[off:off + n] = m.init
+    values = np.zeros((S, m.values.shape[1]), np.int32)
+    values[off:off + n] = m.values
+    big = dataclasses.replace(m, name=m.name + "-embedded", values=values,
+                              T_indptr=np.stack(indptr), T_indices=indices, T_probs=probs,
+                              O=O, init=init, available=None)
+    # The labeling on the new numbering: an extreme atom over every state stays one.
+    state_of = np.repeat(np.arange(n), np.diff(cl.inv_ptr)) + off
+    inv_ptr = np.zeros(S + 1, np.int64)
+    np.cumsum(np.bincount(state_of, minlength=S), out=inv_ptr[1:])
+    size = np.where((cl.atom_kind != 0) & (cl.atom_size == n), S, cl.atom_size)
+    big_cl = dataclasses.replace(cl, n_states=S, inv_ptr=inv_ptr, atom_size=size)
+    return big, big_cl, d
+
+
 def load_engine_module(path: str):
     """An older ``mcts.py`` loaded beside the current one (as ``sciltl.runtime.<stem>``)."""
     name = "sciltl.runtime." + Path(path).stem
@@ -60,38 +102,49 @@ def load_engine_module(path: str):
     return mod
 
 
-def throughput(N: int, sims: int = 2000, depth: int = 20, reps: int = 7,
-               rollout: str = "uniform", modules: dict | None = None) -> dict:
-    """Simulations per second for each engine module, repetitions interleaved."""
-    modules = modules or {"now": mcts_now}
-    m, cl, d, _ = build(N)
-    x = initial_state(m, cl, d)
-    engines = {}
-    for k, mod in modules.items():
+def side_by_side(cases: dict, sims: int = 2000, depth: int = 20, reps: int = 7,
+                 rollout: str = "uniform") -> dict:
+    """Simulations per second for each case ``name: (engine module, model, labeling, dfa)``
+    from its prior, repetitions interleaved so every case sees the same machine."""
+    engines, roots = {}, {}
+    for k, (mod, m, cl, d) in cases.items():
+        x = initial_state(m, cl, d)
         e = mod.MCTSEngine(m, cl, d, depth=depth, seed=0, rollout=rollout,
                            capacity=2 * sims + 16)
         e.reset(x.belief, x.q)
         e.search(200)    # warm-up: numba compile or cache load
-        engines[k] = e
-    cpu = {k: [] for k in modules}
-    wall = {k: [] for k in modules}
+        engines[k], roots[k] = e, x
+    cpu = {k: [] for k in cases}
+    wall = {k: [] for k in cases}
     counts = {}
     for _ in range(reps):
         for k, e in engines.items():
-            e.reset(x.belief, x.q)
+            e.reset(roots[k].belief, roots[k].q)
             t0, c0 = time.perf_counter(), time.process_time()
             e.search(sims)
             c1, t1 = time.process_time(), time.perf_counter()
             cpu[k].append(sims / max(c1 - c0, 1e-9))
             wall[k].append(sims / (t1 - t0))
             counts[k] = e.action_counts().tolist()
-    out = {"N": N, "states": m.n_states, "support0": x.belief.support_size, "rollout": rollout}
-    for k in modules:
+    out: dict = {}
+    for k in cases:
         cpu[k].sort()
         out[k] = {"best": cpu[k][-1], "median": cpu[k][len(cpu[k]) // 2],
-                  "wall_best": max(wall[k]), "counts": counts[k]}
-    out["best"] = out["now"]["best"]
+                  "wall_best": max(wall[k]), "counts": counts[k],
+                  "support0": roots[k].belief.support_size}
     out["same_tree"] = len({tuple(v) for v in counts.values()}) == 1
+    return out
+
+
+def throughput(N: int, sims: int = 2000, depth: int = 20, reps: int = 7,
+               rollout: str = "uniform", modules: dict | None = None) -> dict:
+    """Simulations per second for each engine module on the ``N``×``N`` drone."""
+    modules = modules or {"now": mcts_now}
+    m, cl, d, _ = build(N)
+    out = side_by_side({k: (mod, m, cl, d) for k, mod in modules.items()}, sims, depth, reps,
+                       rollout)
+    out.update(N=N, states=m.n_states, support0=out["now"]["support0"], rollout=rollout,
+               best=out["now"]["best"])
     return out
 
 
@@ -137,6 +190,15 @@ def main() -> None:
         base = tp[(rollout, 4)]["best"]
         print(f"  {rollout:8s} ratios: 8x8/4x4 = {tp[(rollout, 8)]['best'] / base:.3f}, "
               f"16x16/4x4 = {tp[(rollout, 16)]['best'] / base:.3f}")
+    # The number of states alone: the 4x4 drone inside a model of 65,536 states.
+    m4, cl4, d4, _ = build(4)
+    both = side_by_side({"4x4": (mcts_now, m4, cl4, d4),
+                         "4x4 in 65536": (mcts_now, *embedded(4, 65536))}, reps=args.reps)
+    r4, rb = both["4x4"]["best"], both["4x4 in 65536"]["best"]
+    print(f"  the 4x4 drone (256 states) inside 65,536 states (the rest unreachable), "
+          f"side by side: {rb:,.0f} against {r4:,.0f}: ratio {rb / r4:.3f}"
+          f"{'' if both['same_tree'] else ' (trees differ)'}")
+    out["embedded"] = {"4x4": r4, "4x4_in_65536": rb, "same_tree": both["same_tree"]}
     out["throughput"] = list(tp.values())
 
     import peer_pomcp

@@ -243,3 +243,31 @@ def test_padded_and_csr_rows_and_both_read_backs_agree():
     got = mcts.compiled_update(wide, sb, 0, 0)
     want = update(wide, sb, 0, 0)
     assert np.array_equal(got.idx, want.idx) and np.allclose(got.p, want.p, atol=1e-15)
+
+
+def test_read_back_lanes_match_a_plain_reference():
+    """The four-lane read-back: every range length (the lanes and the tail), zeros among the
+    entries, likelihoods that zero some out; the compacted entries, total, max and min are
+    those of a plain loop, and the accumulator is left all zero."""
+    from sciltl.runtime import mcts
+
+    rng = np.random.default_rng(3)
+    S = 64
+    for width in range(1, 23):
+        for _ in range(5):
+            lo = int(rng.integers(0, S - width + 1))
+            hi = lo + width - 1
+            acc = np.zeros(S)
+            acc[lo:hi + 1] = rng.random(width) * (rng.random(width) < 0.7)
+            Ow = rng.random(S) * (rng.random(S) < 0.8)
+            want = acc[lo:hi + 1] * Ow[lo:hi + 1]
+            keep = np.flatnonzero(want > 0)
+            didx, dp = np.zeros(2 * S, np.int32), np.zeros(2 * S)
+            n, tot, vmax, vmin = mcts._harvest_range(lo, hi, Ow, acc, didx, dp, S)
+            assert n == keep.size
+            assert np.array_equal(didx[S:S + n], keep + lo)
+            assert np.array_equal(dp[S:S + n], want[keep])
+            assert tot == pytest.approx(want.sum(), rel=1e-15, abs=0)
+            assert vmax == (want.max() if keep.size else 0.0)
+            assert vmin == (want[keep].min() if keep.size else np.inf)
+            assert not acc.any()

@@ -11,9 +11,10 @@ each engine is warmed on two other episodes first, so the ratios compare steady 
 A shared machine's speed drifts by tens of percent within minutes, so the engines take turns:
 each round runs all three (in a rotated order) and its ratios compare runs minutes apart; the
 summary is the median over rounds. Each round also times plain CPU loops, one and then
-``--workers`` at once: on a shared host that ratio, the most any parallel engine can reach,
-has been seen anywhere from 1.3x to 2.0x on two cores. The whole experiment is the unit, tail included: its last
-episodes leave workers idle, which is part of what a parallel run costs.
+``--workers`` at once: a gauge of what the host gives parallel work at that moment (on a
+shared two-core host it has been seen anywhere from 1.1x to 2.5x within minutes). The whole
+experiment is the unit, tail included: its last episodes leave workers idle, which is part of
+what a parallel run costs.
 """
 from __future__ import annotations
 
@@ -45,8 +46,8 @@ def _spin(n: int) -> float:
 
 def machine_parallelism(workers: int, n: int = 2_000_000) -> float:
     """How much faster ``workers`` copies of a pure CPU loop finish at once than one after
-    another, now: what this machine gives the parallel engines at best (a shared host's
-    cores are often not all there)."""
+    another, now: a gauge of what the machine gives parallel work (a shared host's cores are
+    often not all there)."""
     import multiprocessing as mp
 
     one = _spin(n)
@@ -136,7 +137,7 @@ def main() -> int:
         rr = ratios[name]
         print(f"{name:<10} {med:9.2f} {a.runs / med:11.2f} "
               f"{statistics.median(rr):8.2f}x {rr[0]:6.2f}-{rr[-1]:.2f}x")
-    print(f"{a.workers} plain CPU loops at once (the machine's best): median "
+    print(f"{a.workers} plain CPU loops at once (the machine's gauge): median "
           f"{statistics.median(machine):.2f}x, range {min(machine):.2f}-{max(machine):.2f}x")
     ref = results["--jobs 1"]
     same = ref is not None and all(v == ref for v in results.values())

@@ -165,7 +165,7 @@ def _harvest_range(lo, hi, Ow, acc, didx, dp, doff):
         acc[j + 1] = 0.0
         acc[j + 2] = 0.0
         acc[j + 3] = 0.0
-        didx[doff + n] = j     # branch-free (room: doff + n + 3 < len(didx))
+        didx[doff + n] = j     # branch-free (room: doff + hi - lo < len(didx))
         dp[doff + n] = v0
         n += v0 > 0.0
         didx[doff + n] = j + 1
@@ -467,6 +467,8 @@ def _greedy(bidx, bp, boff, blen, scale, q, ok, has_avail, T_ptr, T_idx, T_p, E_
     for a in range(A):
         if has_avail and ok[a] == 0:
             continue
+        # _update's steps, written out as in _rollout: through _update (inlined or not) the
+        # 4x4's greedy rollout ran 26% slower, measured side by side
         if ell:
             lo, hi, ne = _scatter_ell(bidx, bp, boff, blen, scale, a, E_idx, E_p, E_lo, E_hi,
                                       acc)

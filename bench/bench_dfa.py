@@ -25,9 +25,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
-from sciltl.compiler.backends import build_dfa, build_symbolic, mona  # noqa: E402
-from sciltl.compiler.diagnostics import SciltlError  # noqa: E402
-from sciltl.compiler.ltl import And, Eventually, Not, Prop, Until, disj  # noqa: E402
+from sciltl.compiler.automata import build_dfa, build_symbolic, mona  # noqa: E402
+from sciltl.errors import SciltlError  # noqa: E402
+from sciltl.core.ltl import And, Eventually, Not, Prop, Until, disj  # noqa: E402
 
 PAPER_SPEC = "F located & F landed & (!landed U located)"
 

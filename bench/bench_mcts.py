@@ -27,10 +27,11 @@ sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 
 from sciltl.compiler.frontend import compile_file  # noqa: E402
 from sciltl.compiler.labeling import lower  # noqa: E402
-from sciltl.runtime.controller import MCTSSettings  # noqa: E402
-from sciltl.runtime.episodes import format_summary, run_experiment  # noqa: E402
+from sciltl.runtime.limits import MCTSSettings  # noqa: E402
+from sciltl.experiments.stats import format_summary
+from sciltl.experiments.executors import run_experiment  # noqa: E402
 from sciltl.runtime.labeling_eval import compile_labeling  # noqa: E402
-from sciltl.runtime import mcts as mcts_now  # noqa: E402
+from sciltl.runtime.mcts import engine as mcts_now  # noqa: E402
 from sciltl.runtime.product import initial_state  # noqa: E402
 
 SPEC = ROOT / "examples" / "drone.sciltl"

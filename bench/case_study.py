@@ -18,8 +18,8 @@ sys.path.insert(0, str(ROOT))
 
 from sciltl.compiler.frontend import compile_file  # noqa: E402
 from sciltl.compiler.labeling import lower  # noqa: E402
-from sciltl.runtime.controller import MCTSSettings  # noqa: E402
-from sciltl.runtime.episodes import run_experiment  # noqa: E402
+from sciltl.runtime.limits import MCTSSettings  # noqa: E402
+from sciltl.experiments.executors import run_experiment  # noqa: E402
 
 READINGS = [  # (target may stay, diagonal cells in view, tree reuse, c)
     (False, True, False, 1.0), (False, True, True, 1.0),

@@ -1,6 +1,6 @@
 """Does MCTS converge to the exact optimum? Root estimates against ``V*_D`` as simulations grow.
 
-For each small case, ``sciltl.runtime.solve`` gives the exact ``V*_D(b_0)`` and the optimal
+For each small case, ``sciltl.runtime.exact.solve`` gives the exact ``V*_D(b_0)`` and the optimal
 first actions with horizon ``D``; the controller then searches from ``b_0`` with ``d_max = D``
 (the engine's depth counts actions from the root and pays 1 when acceptance comes within
 ``d_max`` of them: the same quantity) and ``n`` simulations, for many seeds. Reported per ``n``:
@@ -57,7 +57,7 @@ SIMS = [10, 30, 100, 300, 1000, 3000, 10000, 30000, 100000]
 
 def exact(case: Case) -> dict:
     """``V*_D``, the optimal first actions and the solver's node count."""
-    from sciltl.runtime.solve import solve
+    from sciltl.runtime.exact.solve import solve
 
     c = case.compiled()
     r = solve(c.program.model, lower(c.abstraction), c.dfa, case.depth)

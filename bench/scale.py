@@ -30,8 +30,8 @@ sys.path.insert(0, str(ROOT))
 
 from sciltl.compiler.frontend import compile_file  # noqa: E402
 from sciltl.compiler.labeling import lower  # noqa: E402
-from sciltl.runtime.controller import MCTSSettings  # noqa: E402
-from sciltl.runtime.episodes import iter_episodes  # noqa: E402
+from sciltl.runtime.limits import MCTSSettings  # noqa: E402
+from sciltl.experiments.executors import iter_episodes  # noqa: E402
 from sciltl.runtime.labeling_eval import compile_labeling  # noqa: E402
 
 
@@ -93,7 +93,7 @@ def main() -> int:
     cluster = None
     start = 0.0
     try:
-        from sciltl.runtime.distributed import DaskEngine
+        from sciltl.experiments.distributed import DaskEngine
         t0 = time.perf_counter()
         cluster = DaskEngine(f"local:{a.workers}")
         start = time.perf_counter() - t0

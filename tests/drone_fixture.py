@@ -15,9 +15,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from sciltl.compiler.dfa import DFA
-from sciltl.runtime.labels import ExtremeAtom, Labeling, LinearAtom
-from sciltl.runtime.model import Model
+from sciltl.core.dfa import DFA
+from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom
+from sciltl.core.model import Model
 
 ACTIONS = ("N", "S", "E", "W", "X")
 OBSERVATIONS = ("SW", "NW", "NE", "SE", "None")

@@ -19,8 +19,9 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from sciltl.compiler.ltl import (Always, And, Const, Eventually, Formula, Iff, Implies, Next, Not,
-                                 Or, Prop, Release, Until, WeakNext, WeakUntil)
+from sciltl.core.ltl import (
+    Always, And, Const, Eventually, Formula, Iff, Implies, Next, Not, Or, Prop, Release, Until,
+    WeakNext, WeakUntil)
 
 DIALECTS = ("lydia", "lisa", "ltlf2dfa", "spot")
 SUITE_DIALECT = {
@@ -97,7 +98,7 @@ def tokenize(text: str, dialect: str) -> list[str]:
 
 
 def parse(text: str, dialect: str) -> Formula:
-    """A suite formula as ``sciltl.compiler.ltl`` nodes."""
+    """A suite formula as ``sciltl.core.ltl`` nodes."""
     if dialect not in DIALECTS:
         raise ValueError(f"unknown dialect {dialect!r}")
     if dialect == "spot":

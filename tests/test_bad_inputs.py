@@ -10,7 +10,7 @@ from pathlib import Path
 
 import pytest
 
-from sciltl.compiler.diagnostics import SciltlError
+from sciltl.errors import SciltlError
 
 BAD = Path(__file__).parent / "bad"
 CASES = sorted(p.name for p in BAD.iterdir()
@@ -62,7 +62,7 @@ def test_tree_of_2000_simulations_on_the_drone_stays_under_10_mb():
     from sciltl.compiler.frontend import compile_file
     from sciltl.compiler.labeling import lower
     from sciltl.runtime.controller import Controller
-    from sciltl.runtime.episodes import tree_bytes_per_node
+    from sciltl.runtime.limits import tree_bytes_per_node
 
     c = compile_file(BAD.parent.parent / "examples" / "drone.sciltl")
     m = c.program.model
@@ -82,8 +82,9 @@ def test_tree_of_2000_simulations_on_the_drone_stays_under_10_mb():
 
 def test_sims_past_the_tree_limit_is_a_clear_error():
     from drone_fixture import drone
-    from sciltl.runtime.controller import MCTSSettings
-    from sciltl.runtime.episodes import MAX_TREE_NODES, iter_episodes
+    from sciltl.runtime.limits import MCTSSettings
+    from sciltl.runtime.limits import MAX_TREE_NODES
+    from sciltl.experiments.executors import iter_episodes
 
     m, lab, d = drone(4)
     with pytest.raises(SciltlError, match="tree is limited to 16,777,216 nodes"):
@@ -91,7 +92,8 @@ def test_sims_past_the_tree_limit_is_a_clear_error():
 
 
 def test_model_and_dfa_limits_exist():
-    from sciltl.compiler import dfa, model_build
+    from sciltl.core import dfa
+    from sciltl.compiler.check import model_build
 
     assert model_build.MAX_STATES == 1 << 22
     assert dfa.EXPLICIT_MAX_PROPS == 20 and dfa.EXPLICIT_MAX_ENTRIES == 1 << 27

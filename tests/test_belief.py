@@ -8,15 +8,16 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from drone_fixture import dense_model, drone, drone_dfa, tiger
-from sciltl.compiler.diagnostics import SciltlError
-from sciltl.compiler.ltl import And, Eventually, Not, Prop, Until
-from sciltl.compiler.semantics import eval_finite
-from sciltl.runtime import mcts
-from sciltl.runtime.belief import (SparseBelief, initial_belief, observation_probs, predict,
-                                   update, update_dense)
-from sciltl.runtime.labeling_eval import (atom_values, atom_values_dense, compile_labeling,
-                                          flatten_prop, letter, letter_dense, run_programs)
-from sciltl.runtime.labels import ExtremeAtom, Labeling, LinearAtom
+from sciltl.errors import SciltlError
+from sciltl.core.ltl import And, Eventually, Not, Prop, Until
+from sciltl.testing.semantics import eval_finite
+from sciltl.runtime.mcts import engine as mcts
+from sciltl.runtime.belief import SparseBelief, initial_belief, observation_probs, predict, update
+from sciltl.testing.dense import update_dense
+from sciltl.runtime.labeling_eval import (
+    atom_values, compile_labeling, flatten_prop, letter, run_programs)
+from sciltl.testing.dense import atom_values_dense, letter_dense
+from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom
 from sciltl.runtime.product import dfa_distance, initial_state, step
 
 

@@ -40,7 +40,7 @@ def test_depth_means_the_same_horizon():
     """The engine's ``d_max`` is the solver's horizon: with many simulations the root estimate
     is close to ``V*_D`` and not to the neighbouring horizons' values (the chain's differ)."""
     from sciltl.compiler.labeling import lower
-    from sciltl.runtime.solve import solve
+    from sciltl.runtime.exact.solve import solve
 
     case = next(c for c in conv.CASES if c.name.startswith("chain"))
     cs = case.compiled()

@@ -10,14 +10,15 @@ import stat
 import numpy as np
 import pytest
 
-from sciltl.compiler.backends import build_dfa, build_symbolic, mona, resolve_backend
-from sciltl.compiler.dfa import (DFA, SymbolicDFA, distinguishing_word, equivalent, isomorphism,
-                                 minimize_arrays, symbolic_distinguishing_word)
-from sciltl.compiler.diagnostics import SciltlError
-from sciltl.compiler.ltl import (Always, And, Atom, BoundedEventually, Const, Eventually, Formula,
-                                 Iff, Implies, Next, Not, Or, Prop, Release, Until, WeakNext,
-                                 WeakUntil, props as formula_props, to_text)
-from sciltl.compiler.semantics import eval_finite, eval_lasso
+from sciltl.compiler.automata import build_dfa, build_symbolic, mona, resolve_backend
+from sciltl.core.dfa import (
+    DFA, SymbolicDFA, distinguishing_word, equivalent, isomorphism, minimize_arrays,
+    symbolic_distinguishing_word)
+from sciltl.errors import SciltlError
+from sciltl.core.ltl import (
+    Always, And, Atom, BoundedEventually, Const, Eventually, Formula, Iff, Implies, Next, Not, Or,
+    Prop, Release, Until, WeakNext, WeakUntil, props as formula_props, to_text)
+from sciltl.testing.semantics import eval_finite, eval_lasso
 
 HAVE_MONA = mona.mona_path() is not None
 needs_mona = pytest.mark.skipif(not HAVE_MONA, reason="`mona` is not on PATH (apt-get install mona)")
@@ -32,7 +33,7 @@ BINARY = (And, Or, Implies, Iff, Until, Release, WeakUntil)
 
 
 def random_formula(rng: random.Random, names: list[str], depth: int) -> Formula:
-    """Full LTLf over ``names``: every operator of ``sciltl.compiler.ltl``."""
+    """Full LTLf over ``names``: every operator of ``sciltl.core.ltl``."""
     if depth == 0 or rng.random() < 0.25:
         r = rng.random()
         if r < 0.06:
@@ -246,7 +247,7 @@ def rewrite(f: Formula, rng: random.Random) -> Formula:
         for _ in range(f.bound):
             out = Or(kids[0], Next(out))
         return out
-    from sciltl.compiler.ltl import rebuild
+    from sciltl.core.ltl import rebuild
     return rebuild(f, tuple(kids))
 
 
@@ -405,7 +406,7 @@ def test_mona_runs_in_private_directory(tmp_path, monkeypatch: pytest.MonkeyPatc
 
 
 # ------------------------------------------------------------------ rendering (dot.py)
-from sciltl.compiler import dot as dotmod  # noqa: E402
+from sciltl.formats import dot as dotmod  # noqa: E402
 
 LEGEND = {"located": "max_s b(s) > 0.9", "landed": "P(drone == (3,3)) >= 1"}
 
@@ -478,8 +479,8 @@ def test_render_without_dot(tmp_path, monkeypatch: pytest.MonkeyPatch) -> None:
 
 @pytest.mark.skipif(shutil.which("mona") is None, reason="MONA is not installed")
 def test_mona_memory_limit_is_a_clear_error(monkeypatch):
-    from sciltl.compiler.backends import build_symbolic
-    from sciltl.compiler.ltl import And, Eventually, Next, Prop, conj
+    from sciltl.compiler.automata import build_symbolic
+    from sciltl.core.ltl import And, Eventually, Next, Prop, conj
     ps = [Prop(f"p{i}") for i in range(14)]
     f = conj(*[Eventually(And(ps[i], Next(Eventually(ps[(i + 3) % 14])))) for i in range(14)])
     monkeypatch.setenv("SCILTL_MONA_MEMORY_MB", "16")
@@ -493,7 +494,7 @@ def test_mona_memory_limit_is_a_clear_error(monkeypatch):
 def test_native_timeout_covers_products_and_minimization():
     """A conjunction of many temporal parts spends its time in products; the timeout holds."""
     import time as _time
-    from sciltl.compiler.ltl import And, Eventually, Next, Prop, Until, conj
+    from sciltl.core.ltl import And, Eventually, Next, Prop, Until, conj
     ps = [Prop(f"p{i}") for i in range(12)]
     f = conj(*[Until(ps[i], And(ps[(i + 1) % 12], Next(Eventually(ps[(i + 5) % 12]))))
                for i in range(12)])

@@ -14,13 +14,14 @@ from collections import Counter
 import pytest
 
 from ltl_suites import (SUITE_DIALECT, Unsupported, material_dir, parse, read_suite, read_tsv)
-from sciltl.compiler.backends import build_dfa, build_symbolic, mona
-from sciltl.compiler.dfa import (DFA, EXPLICIT_MAX_PROPS, distinguishing_word, isomorphism,
-                                 minimize_arrays, symbolic_distinguishing_word)
-from sciltl.compiler.diagnostics import SciltlError
-from sciltl.compiler.ltl import Formula, props as formula_props
-from sciltl.compiler.nnf import to_nnf
-from sciltl.compiler.semantics import eval_lasso
+from sciltl.compiler.automata import build_dfa, build_symbolic, mona
+from sciltl.core.dfa import (
+    DFA, EXPLICIT_MAX_PROPS, distinguishing_word, isomorphism, minimize_arrays,
+    symbolic_distinguishing_word)
+from sciltl.errors import SciltlError
+from sciltl.core.ltl import Formula, props as formula_props
+from sciltl.compiler.passes.nnf import to_nnf
+from sciltl.testing.semantics import eval_lasso
 
 MAT = material_dir()
 pytestmark = pytest.mark.skipif(
@@ -192,7 +193,7 @@ def test_spot_pure_ltl_lines_parse() -> None:
 
 
 def test_spot_syntactic_guarantee_vs_cosafe(capsys) -> None:
-    from sciltl.compiler.cosafe import cosafe_violations
+    from sciltl.compiler.passes.cosafe import cosafe_violations
 
     accepted_not_g, g_rejected = [], []
     n = 0

@@ -12,10 +12,10 @@ distributed = pytest.importorskip(
 
 from conftest import EXAMPLES  # noqa: E402
 from drone_fixture import drone  # noqa: E402
-from sciltl.compiler.diagnostics import SciltlError  # noqa: E402
-from sciltl.runtime.controller import MCTSSettings  # noqa: E402
-from sciltl.runtime.distributed import DaskEngine, parse_scheduler  # noqa: E402
-from sciltl.runtime.episodes import run_experiment  # noqa: E402
+from sciltl.errors import SciltlError  # noqa: E402
+from sciltl.runtime.limits import MCTSSettings  # noqa: E402
+from sciltl.experiments.distributed import DaskEngine, parse_scheduler  # noqa: E402
+from sciltl.experiments.executors import run_experiment  # noqa: E402
 from sciltl.runtime.labeling_eval import compile_labeling  # noqa: E402
 
 FAST = MCTSSettings(sims=200, depth=12)

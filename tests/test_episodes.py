@@ -7,9 +7,10 @@ import numpy as np
 import pytest
 
 from drone_fixture import drone
-from sciltl.runtime.controller import MCTSSettings
-from sciltl.runtime.episodes import (binf_curve, format_summary, run_episode, run_experiment,
-                                     summarize, wilson_interval)
+from sciltl.runtime.limits import MCTSSettings
+from sciltl.experiments.stats import binf_curve, format_summary, summarize, wilson_interval
+from sciltl.experiments.episodes import run_episode
+from sciltl.experiments.executors import run_experiment
 
 FAST = MCTSSettings(sims=200, depth=12)
 
@@ -65,7 +66,7 @@ def test_summary_and_table():
 
 
 def test_summary_of_handmade_results():
-    from sciltl.runtime.episodes import EpisodeResult
+    from sciltl.experiments.episodes import EpisodeResult
     rs = [EpisodeResult(0, i, o, st, decision_times=[0.01] * st, sims=[100] * st)
           for i, (o, st) in enumerate([("success", 10), ("success", 20), ("violated", 3),
                                        ("timeout", 100)])]

@@ -8,11 +8,11 @@ import sys
 import numpy as np
 import pytest
 
-from sciltl.compiler import ast as A
-from sciltl.compiler.check import check_file, check_text
-from sciltl.compiler.ltl import to_text
-from sciltl.compiler.parser import parse, parse_expr
-from sciltl.compiler.predicates import ExtAtom, LinAtom
+from sciltl.compiler.syntax import ast as A
+from sciltl.compiler.check.checker import check_file, check_text
+from sciltl.core.ltl import to_text
+from sciltl.compiler.syntax.parser import parse, parse_expr
+from sciltl.compiler.check.predicates import ExtAtom, LinAtom
 from sciltl.cli import main
 
 from conftest import EXAMPLES
@@ -203,7 +203,7 @@ def test_precedence(text, shape):
 
 
 def test_iff_is_not_associative():
-    from sciltl.compiler.diagnostics import SciltlError
+    from sciltl.errors import SciltlError
     with pytest.raises(SciltlError, match="syntax error"):
         parse_expr("a <-> b <-> c")
 
@@ -226,7 +226,7 @@ def test_comments_are_ignored():
 def test_inline_atoms_share_a_proposition_with_named_predicates():
     src = (EXAMPLES / "drone.sciltl").read_text()
     src += "\nspec again := F (any s: b[s] > 0.9) & !F !located;\n"
-    from sciltl.compiler.diagnostics import SciltlError
+    from sciltl.errors import SciltlError
     with pytest.raises(SciltlError):   # !F !located is G located: not co-safe
         check_text(src, "drone2.sciltl")
     src2 = (EXAMPLES / "drone.sciltl").read_text() + \

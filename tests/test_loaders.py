@@ -10,12 +10,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from sciltl.compiler.diagnostics import SciltlError, Span
-from sciltl.runtime.loaders import load_model
-from sciltl.runtime.loaders.cassandra import parse_cassandra
-from sciltl.runtime.loaders.yaml_model import dump_yaml, parse_yaml, write_yaml
-from sciltl.runtime.model import Model
-from sciltl.runtime.validate import validate_model
+from sciltl.errors import SciltlError, Span
+from sciltl.formats import load_model
+from sciltl.formats.cassandra import parse_cassandra
+from sciltl.formats.yaml_model import dump_yaml, parse_yaml, write_yaml
+from sciltl.core.model import Model
+from sciltl.core.validate import validate_model
 
 DATA = Path(__file__).parent / "data"
 

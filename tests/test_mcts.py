@@ -6,13 +6,13 @@ import numpy as np
 import pytest
 
 from drone_fixture import dense_model, drone, tiger
-from sciltl.compiler.dfa import DFA
-from sciltl.compiler.diagnostics import SciltlError
+from sciltl.core.dfa import DFA
+from sciltl.errors import SciltlError
 from sciltl.runtime.belief import SparseBelief, observation_probs
 from sciltl.runtime.controller import Controller
 from sciltl.runtime.labeling_eval import compile_labeling
-from sciltl.runtime.labels import ExtremeAtom, Labeling, LinearAtom
-from sciltl.runtime.mcts import MCTSEngine
+from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom
+from sciltl.runtime.mcts.engine import MCTSEngine
 from sciltl.runtime.product import ProductState, initial_state, step
 
 
@@ -212,7 +212,7 @@ def test_padded_and_csr_rows_and_both_read_backs_agree():
     """The update's padded (ELL) and CSR scatters give the same posterior bit for bit, and the
     edge-walking read-back (successors spread over a wide index range) agrees with the exact
     update."""
-    from sciltl.runtime import mcts
+    from sciltl.runtime.mcts import engine as mcts
     from sciltl.runtime.belief import update
 
     m, _, _ = drone(4)
@@ -249,7 +249,7 @@ def test_read_back_lanes_match_a_plain_reference():
     """The four-lane read-back: every range length (the lanes and the tail), zeros among the
     entries, likelihoods that zero some out; the compacted entries, total, max and min are
     those of a plain loop, and the accumulator is left all zero."""
-    from sciltl.runtime import mcts
+    from sciltl.runtime.mcts import engine as mcts
 
     rng = np.random.default_rng(3)
     S = 64

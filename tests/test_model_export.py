@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 from sciltl.cli import main
-from sciltl.compiler.check import check_file
-from sciltl.compiler.diagnostics import SciltlError
-from sciltl.runtime.loaders import load_model
+from sciltl.compiler.check.checker import check_file
+from sciltl.errors import SciltlError
+from sciltl.formats import load_model
 
 from conftest import EXAMPLES
 

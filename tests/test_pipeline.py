@@ -64,7 +64,7 @@ def test_compiled_drone_equals_the_hand_built_one(stay, diag):
 
 
 def test_compiled_dfa_is_the_hand_derived_one():
-    from sciltl.compiler.dfa import equivalent
+    from sciltl.core.dfa import equivalent
     c = compile_file(EXAMPLES / "drone.sciltl")
     _, _, ref_dfa = drone(4)
     assert c.dfa.n_states == 4 and c.dfa.props == ("located", "landed")

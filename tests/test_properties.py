@@ -5,14 +5,14 @@ from __future__ import annotations
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from sciltl.compiler import ast as A
-from sciltl.compiler import ltl
-from sciltl.compiler.cosafe import cosafe_violations
-from sciltl.compiler.diagnostics import SciltlError
-from sciltl.compiler.nnf import is_nnf, to_nnf
-from sciltl.compiler.parser import parse
-from sciltl.compiler.printer import print_program
-from sciltl.compiler.semantics import eval_lasso
+from sciltl.compiler.syntax import ast as A
+from sciltl.core import ltl
+from sciltl.compiler.passes.cosafe import cosafe_violations
+from sciltl.errors import SciltlError
+from sciltl.compiler.passes.nnf import is_nnf, to_nnf
+from sciltl.compiler.syntax.parser import parse
+from sciltl.compiler.syntax.printer import print_program
+from sciltl.testing.semantics import eval_lasso
 
 from conftest import EXAMPLES
 
@@ -166,7 +166,7 @@ def test_nnf_is_equivalent_on_lasso_words(f, words):
 
 
 def test_negated_next_is_next_negated_only_on_infinite_words():
-    from sciltl.compiler.semantics import eval_finite
+    from sciltl.testing.semantics import eval_finite
     a = ltl.Prop("a")
     f, g = ltl.Not(ltl.Next(a)), ltl.Next(ltl.Not(a))
     assert to_nnf(f) == g
@@ -226,7 +226,7 @@ def test_parser_only_raises_its_own_error_on_random_text(text):
 @settings(max_examples=300, deadline=None)
 @given(st.randoms(use_true_random=False), st.integers(1, 6))
 def test_parser_and_checker_only_raise_their_own_error_on_mutated_examples(rnd, n_edits):
-    from sciltl.compiler.check import check_text
+    from sciltl.compiler.check.checker import check_text
     paths = sorted(p for p in EXAMPLES.glob("*.sciltl") if "corridor" not in p.name)
     text = rnd.choice(paths).read_text()
     pieces = list("();{}[],:=<>!&|+-*/'0123456789 ") + ["F ", "G ", "X ", "b[s]", "P(", "true"]

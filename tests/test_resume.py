@@ -16,9 +16,10 @@ import pytest
 from conftest import EXAMPLES
 from sciltl.compiler.frontend import compile_file
 from sciltl.compiler.labeling import lower
-from sciltl.runtime.controller import MCTSSettings
-from sciltl.runtime.episodes import EpisodeResult, run_experiment
-from sciltl.runtime.store import RunStore, read_episodes
+from sciltl.runtime.limits import MCTSSettings
+from sciltl.experiments.episodes import EpisodeResult
+from sciltl.experiments.executors import run_experiment
+from sciltl.experiments.store import RunStore, read_episodes
 
 DRONE = str(EXAMPLES / "drone.sciltl")
 # Slow enough per episode (~0.3 s) that a kill lands in the middle of the run.
@@ -97,15 +98,15 @@ def test_sigkill_then_resume_matches_uninterrupted(tmp_path, reference):
 def test_torn_and_duplicate_records_are_redone_once(tmp_path, reference):
     """A torn last line is dropped and its episode rerun; a duplicate line counts once."""
     ref_results, _ = reference
-    from sciltl.cli import _sets, build_parser
-    from sciltl.cli_runtime import run_settings
+    from sciltl.cli import build_parser
+    from sciltl.cli.synth import run_settings
 
     # The folder an interrupted run leaves, written by hand: the settings `synth` stores,
     # five episodes, one of them twice, and half of the sixth.
     out = tmp_path / "run"
     store = RunStore(out)
     args = build_parser().parse_args(ARGS)
-    store.create(run_settings(args, compile_file(DRONE), _sets))
+    store.create(run_settings(args, compile_file(DRONE)))
     for r in ref_results[:5]:
         store.append(r)
     store.append(ref_results[2])                 # a rerun written twice

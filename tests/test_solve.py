@@ -1,4 +1,4 @@
-"""The exact solver (``sciltl.runtime.solve``, ``sciltlc solve``).
+"""The exact solver (``sciltl.runtime.exact.solve``, ``sciltlc solve``).
 
 Checked against values computed independently: a random walk for Tiger's ``listen_only``, a
 Bellman recursion written out by hand for a chain, and a brute force over every policy tree on
@@ -15,12 +15,14 @@ import numpy as np
 import pytest
 
 from sciltl.cli import main
-from sciltl.compiler.diagnostics import SciltlError
+from sciltl.errors import SciltlError
 from sciltl.compiler.frontend import compile_file, compile_text
 from sciltl.compiler.labeling import lower
 from sciltl.runtime.belief import SparseBelief
-from sciltl.runtime.labeling_eval import compile_labeling, letter, letter_dense
-from sciltl.runtime.solve import batch_letters, parse_horizon, solve, solve_file
+from sciltl.runtime.labeling_eval import compile_labeling, letter
+from sciltl.testing.dense import letter_dense
+from sciltl.runtime.exact.solve import batch_letters, parse_horizon, solve
+from sciltl.api import solve_file
 
 from conftest import EXAMPLES
 
@@ -170,7 +172,7 @@ def random_pomdp_text(rng: np.random.Generator, S: int, A: int, Z: int) -> str:
 def brute_force(model, labeling, dfa, D: int) -> float:
     """max over every deterministic policy tree of depth D of its exact winning probability,
     with dense beliefs and the dense reference labeling."""
-    from sciltl.runtime.belief import update_dense
+    from sciltl.testing.dense import update_dense
 
     A, Z = model.n_actions, model.n_obs
 

@@ -10,11 +10,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sciltl.compiler.diagnostics import SciltlError
+from sciltl.errors import SciltlError
 from sciltl.compiler.frontend import compile_text
 from sciltl.compiler.labeling import lower
-from sciltl.runtime import storm_bridge as sb
-from sciltl.runtime.solve import solve
+from sciltl.verify import storm as sb
+from sciltl.runtime.exact.solve import solve
 
 stormpy = pytest.importorskip("stormpy", reason="stormpy is not installed (pip install "
                                                  "'sciltl[verify]'): Storm comparisons skipped")

@@ -10,12 +10,12 @@ import pytest
 
 from conftest import EXAMPLES
 from sciltl.cli import main
-from sciltl.compiler.diagnostics import SciltlError
+from sciltl.errors import SciltlError
 from sciltl.compiler.frontend import compile_file
 from sciltl.compiler.labeling import lower
-from sciltl.runtime.controller import MCTSSettings
-from sciltl.runtime.episodes import run_experiment
-from sciltl.runtime.sweep import load_plan
+from sciltl.runtime.limits import MCTSSettings
+from sciltl.experiments.executors import run_experiment
+from sciltl.experiments.sweep import load_plan
 
 DRONE = EXAMPLES / "drone.sciltl"
 

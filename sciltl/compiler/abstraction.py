@@ -10,8 +10,8 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 
-from . import ltl
-from .predicates import BConst, BeliefPred, band, bor
+from sciltl.core import ltl
+from sciltl.compiler.check.predicates import BConst, BeliefPred, band, bor
 
 _IDENT = re.compile(r"[a-z][a-z0-9_]*\Z")
 

@@ -12,10 +12,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Optional
 
-from .abstraction import Abstraction, abstract
-from .check import CheckedProgram, Spec, check_file, check_text
-from .dfa import DFA
-from .diagnostics import SciltlError
+from sciltl.compiler.abstraction import Abstraction, abstract
+from sciltl.compiler.check.checker import CheckedProgram, Spec, check_file, check_text
+from sciltl.core.dfa import DFA
+from sciltl.errors import SciltlError
 
 
 @dataclass
@@ -66,7 +66,7 @@ def select_spec(program: CheckedProgram, name: Optional[str]) -> Spec:
 def compile_program(program: CheckedProgram, spec: Optional[str] = None, backend: str = "auto",
                     timeout: float = 30.0) -> CompiledSpec:
     """Abstract a checked spec and build its minimal DFA."""
-    from .backends import build_dfa
+    from sciltl.compiler.automata import build_dfa
 
     s = select_spec(program, spec)
     ab = abstract(s.nnf)

@@ -1,4 +1,4 @@
-"""Lower a spec's propositions to the runtime's label arrays (``sciltl.runtime.labels``).
+"""Lower a spec's propositions to the runtime's label arrays (``sciltl.core.labels``).
 
 The abstraction maps each DFA proposition to a belief predicate; here each predicate becomes
 atoms over state indices and a boolean expression over those atoms. Atoms shared between
@@ -8,9 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .abstraction import Abstraction
-from .predicates import BAnd, BConst, BOr, BTree, ExtAtom, LinAtom
-from ..runtime.labels import DEFAULT_EPS, ExtremeAtom, Labeling, LinearAtom, PropExpr
+from sciltl.compiler.abstraction import Abstraction
+from sciltl.compiler.check.predicates import BAnd, BConst, BOr, BTree, ExtAtom, LinAtom
+from sciltl.core.labels import DEFAULT_EPS, ExtremeAtom, Labeling, LinearAtom, PropExpr
 
 
 def lower(ab: Abstraction, eps: float = DEFAULT_EPS) -> Labeling:

@@ -4,7 +4,7 @@ A belief is held as its support: the states with positive probability and their 
 Every operation here costs in proportion to the support and its successors, never to the number
 of states, so a 65,536-state model whose belief lives on 256 states costs like 256 states.
 These are the numpy versions used by the online controller and by tests; the MCTS engine has its
-own compiled copy (``sciltl.runtime.mcts``) that tests check against this one and against the
+own compiled copy (``sciltl.runtime.mcts.engine``) that tests check against this one and against the
 dense reference ``update_dense``.
 """
 from __future__ import annotations
@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..compiler.diagnostics import SciltlError
-from .model import Model
+from sciltl.errors import SciltlError
+from sciltl.core.model import Model
 
 
 @dataclass
@@ -121,24 +121,6 @@ def update(model: Model, b: SparseBelief, a: int | str, o: int | str) -> SparseB
             f"{model.actions[ai]!r} from the current belief (probability 0 under the model)")
     keep = joint > 0.0
     return SparseBelief(pred.idx[keep], joint[keep] / norm)
-
-
-def update_dense(model: Model, b: np.ndarray, a: int, o: int) -> np.ndarray:
-    """Reference dense update, straight from the formula of SEMANTICS §3 (for tests).
-
-    Returns the posterior; raises ``SciltlError`` for an impossible observation like ``update``."""
-    S = model.n_states
-    T = np.zeros((S, S))
-    indptr = model.T_indptr[a]
-    for s in range(S):
-        for k in range(indptr[s], indptr[s + 1]):
-            T[s, model.T_indices[a][k]] += model.T_probs[a][k]
-    unnorm = model.O[a, :, o] * (b @ T)
-    z = unnorm.sum()
-    if not z > 0.0:
-        raise SciltlError(f"observation {model.observations[o]!r} is impossible after action "
-                          f"{model.actions[a]!r}")
-    return unnorm / z
 
 
 def allowed_actions(model: Model, b: SparseBelief) -> np.ndarray:

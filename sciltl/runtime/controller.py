@@ -7,39 +7,22 @@
         ctl.observe(a, o)                   # exact belief update, DFA step
     ctl.status                              # 'accepted' or 'trap'
 
-The numba engine (``sciltl.runtime.mcts``) is imported on first use, so importing this module
+The numba engine (``sciltl.runtime.mcts.engine``) is imported on first use, so importing this module
 stays cheap for commands that never plan.
 """
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from ..compiler.diagnostics import SciltlError
-from ..compiler.dfa import DFA
-from .belief import SparseBelief, _action_index, _obs_index
-from .labeling_eval import CompiledLabeling, compile_labeling
-from .labels import Labeling
-from .model import Model
-from .product import RUNNING, ProductState, check_compatible, initial_state, step
-
-
-@dataclass
-class MCTSSettings:
-    """Search settings (SEMANTICS §8). ``time_budget`` (seconds per decision) replaces ``sims``
-    when set; runs are then no longer reproducible bit for bit."""
-
-    sims: int = 2000
-    depth: int = 20
-    c: float = 1.0
-    rollout: str = "uniform"        # 'uniform' | 'greedy'
-    reuse: bool = False
-    time_budget: float | None = None
-    greedy_eps: float = 0.25        # 'greedy' rollouts: chance of a uniform action instead
-
-    def as_dict(self) -> dict:
-        return asdict(self)
+from sciltl.errors import SciltlError
+from sciltl.core.dfa import DFA
+from sciltl.runtime.belief import SparseBelief, _action_index, _obs_index
+from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
+from sciltl.core.labels import Labeling
+from sciltl.core.model import Model
+from sciltl.runtime.limits import MCTSSettings
+from sciltl.runtime.product import RUNNING, ProductState, check_compatible, initial_state, step
 
 
 class Controller:
@@ -49,7 +32,7 @@ class Controller:
                  sims: int = 2000, depth: int = 20, c: float = 1.0, rollout: str = "uniform",
                  reuse: bool = False, seed: int = 0, time_budget: float | None = None,
                  greedy_eps: float = 0.25) -> None:
-        from . import mcts   # numba: only when a controller is really made
+        from sciltl.runtime.mcts import engine as mcts  # numba: only when a controller is really made
 
         self.model = model
         self.cl = labeling if isinstance(labeling, CompiledLabeling) \

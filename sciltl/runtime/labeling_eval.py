@@ -16,8 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .belief import SparseBelief
-from .labels import ExtremeAtom, Labeling, LinearAtom, PropExpr, holds
+from sciltl.runtime.belief import SparseBelief
+from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom, PropExpr, holds
 
 # Comparison and atom-kind codes shared with the compiled engine.
 OP_CODES = {">": 0, ">=": 1, "<": 2, "<=": 3}
@@ -240,21 +240,4 @@ def letter(cl: CompiledLabeling, b: SparseBelief) -> int:
 
 # Dense references, straight from the definitions (for tests).
 
-def atom_values_dense(labeling: Labeling, b: np.ndarray) -> np.ndarray:
-    out = np.empty(len(labeling.atoms))
-    for i, at in enumerate(labeling.atoms):
-        idx = np.asarray(at.idx, dtype=np.int64)
-        if isinstance(at, LinearAtom):
-            out[i] = float(np.dot(np.asarray(at.coef, dtype=np.float64), b[idx]))
-        elif idx.size == 0:
-            out[i] = 0.0
-        else:
-            out[i] = float(b[idx].max() if at.kind == "max" else b[idx].min())
-    return out
 
-
-def letter_dense(labeling: Labeling, b: np.ndarray) -> int:
-    v = atom_values_dense(labeling, b)
-    truths = [holds(at.op, float(v[i]), float(at.c), labeling.eps)
-              for i, at in enumerate(labeling.atoms)]
-    return letter_of(np.array([eval_prop(e, truths) for e in labeling.props], dtype=bool))

@@ -10,10 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..compiler.dfa import DFA
-from .belief import SparseBelief, initial_belief, update
-from .labeling_eval import CompiledLabeling, letter
-from .model import Model
+from sciltl.core.dfa import DFA
+from sciltl.runtime.belief import SparseBelief, initial_belief, update
+from sciltl.runtime.labeling_eval import CompiledLabeling, letter
+from sciltl.core.model import Model
 
 RUNNING, ACCEPTED, TRAP = "running", "accepted", "trap"
 

@@ -1,0 +1,69 @@
+"""``sciltlc``: the command line.
+
+Exit codes: 0 success; 1 errors in the user's input (printed as ``file:line:col: error: ...``
+with the source line and a caret); 2 usage errors.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Optional, Sequence
+
+from sciltl._version import __version__
+from sciltl.cli import check, dfa, model, run, solve, sweep, synth
+from sciltl.cli.common import UsageError
+from sciltl.errors import SciltlError, SourceMap
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="sciltlc", description="sc-iLTL: co-safe temporal logic "
+                                 "over POMDP beliefs — check, compile to a DFA, synthesize.")
+    ap.add_argument("--version", action="version", version=f"sciltlc {__version__}")
+    sub = ap.add_subparsers(dest="command", metavar="COMMAND")
+
+    for command in (check, dfa, synth, run, model, sweep, solve):
+        command.register(sub)
+    return ap
+
+
+def _sources_of(err: SciltlError) -> Optional[SourceMap]:
+    src = getattr(err, "sources", None)
+    if src is not None:
+        return src
+    sm = SourceMap()
+    for d in err.diagnostics:
+        if d.span is not None and d.span.line > 0:
+            try:
+                with open(d.span.file, encoding="utf-8") as fh:
+                    sm.add(d.span.file, fh.read())
+            except OSError:
+                pass
+    return sm
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = build_parser()
+    args = ap.parse_args(argv)
+    if not getattr(args, "func", None):
+        ap.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except UsageError as e:
+        print(f"sciltlc: error: {e}", file=sys.stderr)
+        return 2
+    except SciltlError as e:
+        print(e.render(_sources_of(e)), file=sys.stderr)
+        n = len(e.diagnostics)
+        if n > 1:
+            print(f"{n} errors", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("sciltlc: interrupted", file=sys.stderr)
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,99 @@
+"""``sciltlc check``: check a file and summarize its model, predicates and specs."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Any
+
+from sciltl.cli.common import add_common, parse_sets
+from sciltl.compiler.abstraction import abstract
+from sciltl.compiler.check.checker import CheckedProgram, check_file
+from sciltl.core.ltl import to_text
+
+
+def _domain_text(dom: tuple) -> str:
+    if dom and all(isinstance(x, int) for x in dom) and list(dom) == list(range(dom[0],
+                                                                             dom[0] + len(dom))):
+        return f"{dom[0]}..{dom[-1]}"
+    shown = ", ".join(map(str, dom[:8])) + (", ..." if len(dom) > 8 else "")
+    return "{" + shown + "}"
+
+
+def summary(prog: CheckedProgram) -> dict[str, Any]:
+    """The check summary as plain data (printed as text or JSON)."""
+    m = prog.model
+    variables = [{"name": n, "domain": _domain_text(tuple(d)), "size": len(d)}
+                 for n, d in zip(m.var_names, m.domains)]
+    preds = [{"name": n, "atoms": p.n_atoms, "text": prog.pred_texts.get(n, "")}
+             for n, p in prog.preds.items()]
+    specs = []
+    for n, s in prog.specs.items():
+        ab = abstract(s.nnf)
+        specs.append({"name": n, "cosafe": True, "nnf": to_text(s.nnf),
+                      "abstract": to_text(ab.formula),
+                      "propositions": [{"name": p, "predicate": q.text}
+                                       for p, q in zip(ab.props, ab.preds)]})
+    return {"file": prog.file, "model": {"name": m.name, "variables": variables,
+                                          "states": m.n_states, "actions": list(m.actions),
+                                          "observations": list(m.observations),
+                                          "initial_support": int((m.init > 0).sum())},
+            "constants": {k: v for k, v in prog.consts.items()},
+            "predicates": preds, "specs": specs}
+
+
+def _n(k: int, word: str) -> str:
+    return f"{k} {word}{'' if k == 1 else 's'}"
+
+
+def _print_summary(d: dict[str, Any]) -> None:
+    m = d["model"]
+    print(f"{d['file']}: ok")
+    groups: list[tuple[list[str], str]] = []
+    for v in m["variables"]:
+        if groups and groups[-1][1] == v["domain"]:
+            groups[-1][0].append(v["name"])
+        else:
+            groups.append(([v["name"]], v["domain"]))
+    print(f"model {m['name']}: {_n(m['states'], 'state')}, {_n(len(m['actions']), 'action')}, "
+          f"{_n(len(m['observations']), 'observation')}")
+    print("  variables:    " + "; ".join(f"{', '.join(n)} : {dom}" for n, dom in groups))
+    print("  actions:      " + ", ".join(m["actions"]))
+    print("  observations: " + ", ".join(m["observations"]))
+    print(f"  initial:      {m['initial_support']} state{'s' if m['initial_support'] != 1 else ''}"
+          " with positive probability")
+    if d["predicates"]:
+        print("predicates:")
+        w = max(len(p["name"]) for p in d["predicates"])
+        for p in d["predicates"]:
+            atoms = f"{p['atoms']} atom{'s' if p['atoms'] != 1 else ''}"
+            print(f"  {p['name']:<{w}}  {atoms:>11}   {p['text']}")
+    if d["specs"]:
+        print("specs:")
+        for s in d["specs"]:
+            props = ", ".join(p["name"] for p in s["propositions"])
+            n = len(s["propositions"])
+            print(f"  {s['name']}: co-safe; NNF: {s['nnf']}")
+            print(f"    {n} proposition{'s' if n != 1 else ''}: {props or '(none)'}")
+            for p in s["propositions"]:
+                if p["predicate"] != p["name"]:
+                    print(f"      {p['name']} = {p['predicate']}")
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    prog = check_file(args.file, parse_sets(args.set), args.model)
+    d = summary(prog)
+    if args.json:
+        json.dump(d, sys.stdout, indent=2, default=str)
+        print()
+    else:
+        _print_summary(d)
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``check``."""
+    p = sub.add_parser("check", help="check a file and summarize its model, predicates and specs")
+    add_common(p)
+    p.add_argument("--json", action="store_true", help="print the summary as JSON")
+    p.set_defaults(func=cmd_check)

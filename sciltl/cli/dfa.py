@@ -1,0 +1,49 @@
+"""``sciltlc dfa``: a spec's minimal DFA as DOT, SVG, PNG or JSON."""
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from sciltl.cli.common import add_common, parse_sets
+from sciltl.compiler.frontend import compile_file
+from sciltl.formats import dot as render
+
+
+def cmd_dfa(args: argparse.Namespace) -> int:
+    c = compile_file(args.file, args.spec, parse_sets(args.set), args.backend, args.model,
+                     timeout=args.timeout)
+    legend = c.legend()
+    did = False
+    if args.svg:
+        render.render(c.dfa, args.svg, fmt="svg", legend=legend)
+        did = True
+    if args.png:
+        render.render(c.dfa, args.png, fmt="png", legend=legend)
+        did = True
+    if args.json:
+        d = render.to_json(c.dfa, legend)
+        d["spec"] = c.name
+        d["backend"] = c.backend
+        json.dump(d, sys.stdout, indent=2)
+        print()
+        did = True
+    if args.dot or not did:
+        sys.stdout.write(render.to_dot(c.dfa, legend))
+    return 0
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``dfa``."""
+    p = sub.add_parser("dfa", help="compile a spec to its minimal DFA (DOT, SVG, PNG, JSON)")
+    add_common(p)
+    p.add_argument("--spec", help="which spec (default: the first)")
+    p.add_argument("--dot", action="store_true", help="print Graphviz DOT (the default)")
+    p.add_argument("--svg", metavar="FILE", help="render an SVG picture")
+    p.add_argument("--png", metavar="FILE", help="render a PNG picture")
+    p.add_argument("--json", action="store_true", help="print the DFA as JSON")
+    p.add_argument("--backend", default="auto", choices=["auto", "mona", "native"],
+                   help="DFA construction: MONA through ltlf2dfa, or the native one "
+                        "(default: mona when installed)")
+    p.add_argument("--timeout", type=float, default=30.0, help="MONA time limit in seconds")
+    p.set_defaults(func=cmd_dfa)

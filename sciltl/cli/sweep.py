@@ -1,0 +1,76 @@
+"""``sciltlc sweep``: a grid of synth settings from a YAML file, one table and one plot."""
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+from sciltl.cli.common import Terminated, on_sigterm, usage
+from sciltl.experiments.distributed import parse_scheduler
+from sciltl.experiments.sweep import SweepResult, load_plan, plot_sweep, run_sweep, write_tables
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    """A grid of synth settings from a YAML file: one table (CSV, JSON) and one plot."""
+
+    if args.jobs is not None and args.jobs < 1:
+        raise usage("--jobs must be at least 1")
+    plan = load_plan(args.file)
+    if args.runs is not None:
+        if args.runs < 1:
+            raise usage("--runs must be at least 1")
+        plan.runs = args.runs
+    if args.scheduler is not None:
+        parse_scheduler(args.scheduler)
+    out = Path(args.out) if args.out else plan.out
+    total = len(plan.points())
+    if not args.quiet:
+        print(f"{plan.path}: {total} points x {plan.runs} runs of {plan.file.name} "
+              f"(axes: {', '.join(plan.axes)})", file=sys.stderr)
+
+    def progress(done: int, n: int, row: dict) -> None:
+        if args.quiet:
+            return
+        shown = ", ".join(f"{k}={row[k]}" for k in plan.axes)
+        lo, hi = row["wilson_lo"], row["wilson_hi"]
+        print(f"  [{done}/{n}] {shown}: {row['successes']}/{row['runs']} successful "
+              f"(95% CI {100 * lo:.0f}–{100 * hi:.0f}%), {row['wall_time']:.1f} s",
+              file=sys.stderr, flush=True)
+
+    res = SweepResult(plan)
+    code = 0
+    old_term = signal.signal(signal.SIGTERM, on_sigterm)
+    try:
+        run_sweep(plan, jobs=args.jobs, scheduler=args.scheduler, progress=progress, result=res)
+    except KeyboardInterrupt:
+        code = 130
+    except Terminated:
+        code = 143
+    finally:
+        signal.signal(signal.SIGTERM, old_term)
+    res.complete = code == 0
+    csv_path, json_path = write_tables(res, out)
+    wrote = [str(csv_path), str(json_path)]
+    if res.rows:
+        plot = out / "sweep.png"
+        plot_sweep(res, plot)
+        wrote.append(str(plot))
+    print(f"sweep: {len(res.rows)} of {total} points; wrote {', '.join(wrote)}")
+    if code:
+        print(f"sciltlc: sweep {'interrupted' if code == 130 else 'terminated'} after "
+              f"{len(res.rows)} of {total} points", file=sys.stderr)
+    return code
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``sweep``."""
+    p = sub.add_parser("sweep", help="run a grid of synth settings (YAML); table and plot")
+    p.add_argument("file", help="a sweep file (docs/scale.md)")
+    p.add_argument("--out", metavar="DIR", help="where to write sweep.csv, sweep.json, "
+                   "sweep.png (default: the file's `out:`, else NAME-out beside it)")
+    p.add_argument("--runs", type=int, default=None, help="episodes per point (overrides)")
+    p.add_argument("--jobs", type=int, default=None, help="worker processes (overrides)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask cluster, or local:N "
+                   "(overrides)")
+    p.add_argument("--quiet", action="store_true", help="no progress lines")
+    p.set_defaults(func=cmd_sweep)

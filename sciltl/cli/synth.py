@@ -1,0 +1,185 @@
+"""``sciltlc synth``: closed-loop runs of the MCTS controller, with statistics."""
+from __future__ import annotations
+
+import argparse
+import hashlib
+import os
+import signal
+import sys
+import time
+
+from sciltl.cli.common import (Terminated, add_common, add_planner, compile_spec, on_sigterm,
+                               parse_sets, settings_of, usage)
+from sciltl.experiments.distributed import parse_scheduler
+from sciltl.experiments.executors import ExperimentResult, iter_episodes
+from sciltl.experiments.figures import plot_figure1
+from sciltl.experiments.stats import format_summary
+from sciltl.experiments.store import RunStore, write_json_atomic
+from sciltl.runtime.labeling_eval import compile_labeling
+
+class _Progress:
+    """A one-line progress bar on standard error (only on a terminal)."""
+    def __init__(self, total: int, enabled: bool, start: int = 0):
+        self.total, self.enabled, self.start = total, enabled, start
+        self.t0 = time.perf_counter()
+        self.ok = 0
+
+    def __call__(self, done: int, result) -> None:
+        self.ok += result.outcome == "success"
+        if not self.enabled:
+            return
+        width = 30
+        fill = int(width * done / self.total)
+        el = time.perf_counter() - self.t0
+        eta = el / max(done - self.start, 1) * (self.total - done)   # resumed runs took no time
+        sys.stderr.write(f"\r  [{'#' * fill}{'.' * (width - fill)}] {done}/{self.total} runs, "
+                         f"{self.ok} successful, {el:.0f}s elapsed, ~{eta:.0f}s left ")
+        sys.stderr.flush()
+        if done == self.total:
+            sys.stderr.write("\n")
+
+
+def _file_digest(path: str | None) -> str | None:
+
+    if path is None:
+        return None
+    try:
+        with open(path, "rb") as fh:
+            return hashlib.sha256(fh.read()).hexdigest()
+    except OSError:
+        return None
+
+
+def run_settings(args: argparse.Namespace, c) -> dict:
+    """What decides a run's results (stored in ``--out DIR``; ``--resume`` must match it).
+    How the runs are spread (``--jobs``, ``--scheduler``) is not part of it."""
+    return {"file": os.path.abspath(args.file), "file_sha256": _file_digest(args.file),
+            "model": os.path.abspath(args.model) if args.model else None,
+            "model_sha256": _file_digest(args.model), "spec": c.name,
+            "set": parse_sets(args.set), "backend": c.backend, "eps": args.eps,
+            "runs": args.runs, "seed": args.seed, "horizon": args.horizon,
+            **settings_of(args).as_dict()}
+
+
+def cmd_synth(args: argparse.Namespace) -> int:
+
+
+    for name in ("runs", "horizon", "sims", "depth", "jobs"):
+        if getattr(args, name) < 1:
+            raise usage(f"--{name} must be at least 1")
+    if args.out and args.resume:
+        raise usage("give --out DIR (a new run) or --resume DIR (continue one), not both")
+    if args.scheduler is not None:
+        parse_scheduler(args.scheduler)         # a bad address fails before compiling
+    c, labeling = compile_spec(args)
+    m = c.program.model
+    cl = compile_labeling(labeling, m.n_states)
+    settings = settings_of(args)
+    quiet = args.quiet or not sys.stderr.isatty()
+    if not args.quiet:
+        print(f"{c.program.file}: spec `{c.name}`, model {m.name} ({m.n_states} states, "
+              f"{m.n_actions} actions, {m.n_obs} observations), DFA of {c.dfa.n_states} states "
+              f"over {len(c.dfa.props)} propositions", file=sys.stderr)
+
+    store, results = None, {}
+    if args.resume:
+        store = RunStore(args.resume)
+        results = store.resume(run_settings(args, c))
+        if not args.quiet:
+            print(f"resuming {args.resume}: {len(results)} of {args.runs} runs already finished"
+                  + (f", {store.dropped} torn record(s) to redo" if store.dropped else ""),
+                  file=sys.stderr)
+    elif args.out:
+        store = RunStore(args.out)
+        store.create(run_settings(args, c))
+    todo = [i for i in range(args.runs) if i not in results]
+
+    progress = _Progress(args.runs, not quiet, start=len(results))
+    for r in sorted(results.values(), key=lambda r: r.index):   # the bar counts them too
+        progress.ok += r.outcome == "success"
+    code = 0
+    t0 = time.perf_counter()
+    old_term = signal.signal(signal.SIGTERM, on_sigterm)
+    gen = iter_episodes(m, cl, c.dfa, settings, todo, args.seed, args.horizon, args.jobs,
+                        args.scheduler)
+    try:
+        for r in gen:
+            if r.index in results:          # a rerun of a finished episode: counted once
+                continue
+            results[r.index] = r
+            if store:
+                store.append(r)
+            progress(len(results), r)
+    except KeyboardInterrupt:
+        code = 130
+    except Terminated:
+        code = 143
+    finally:
+        # Stopping the workers takes a moment; a second Ctrl-C must not leave a traceback.
+        old_int = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        try:
+            gen.close()
+            if store:
+                store.close()
+        finally:
+            signal.signal(signal.SIGINT, old_int)
+            signal.signal(signal.SIGTERM, old_term)
+    if code and progress.enabled:
+        sys.stderr.write("\n")
+
+    ordered = [results[i] for i in sorted(results)]
+    exp = ExperimentResult(settings, args.seed, args.horizon, ordered, time.perf_counter() - t0)
+    summary = exp.summary()
+    summary.update(spec=c.name, file=c.program.file, model=m.name, jobs=args.jobs,
+                   scheduler=args.scheduler, complete=len(ordered) == args.runs)
+    title = f"synth {c.program.file} (spec {c.name}, seed {args.seed})"
+    if code:
+        how = "interrupted" if code == 130 else "terminated"
+        title += f" — {how}: partial summary of {len(ordered)} of {args.runs} runs"
+    print(format_summary(summary, title=title), flush=True)
+    if store:
+        store.write_summary(summary)
+    if code:
+        where = f"; continue with --resume {args.resume or args.out}" if store else ""
+        print(f"sciltlc: {how} after {len(ordered)} of {args.runs} runs{where}",
+              file=sys.stderr)
+        return code
+    if args.json:
+        doc = {"summary": summary, "runs": [_run_record(r, m) for r in exp.results]}
+        write_json_atomic(args.json, doc)
+    if args.plot:
+        plot_figure1(exp.results, args.plot,
+                     title=f"{c.name}: {summary['successes']}/{summary['runs']} successful")
+    return 0
+
+
+def _run_record(r, model) -> dict:
+    return {"index": r.index, "seed": r.seed, "outcome": r.outcome, "steps": r.steps,
+            "actions": [model.actions[a] for a in r.actions],
+            "observations": [model.observations[o] for o in r.observations],
+            "binf": r.binf, "decision_times": r.decision_times, "values": r.values}
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    """Add ``synth``."""
+    p = sub.add_parser("synth", help="closed-loop runs of the MCTS controller; statistics")
+    add_common(p)
+    add_planner(p)
+    p.add_argument("--runs", type=int, default=100, help="independent episodes")
+    p.add_argument("--horizon", type=int, default=100, help="the most steps per episode")
+    p.add_argument("--jobs", type=int, default=1, help="worker processes (same results)")
+    p.add_argument("--scheduler", metavar="ADDRESS",
+                   help="run the episodes on a Dask cluster: a scheduler address "
+                        "(tcp://host:8786) or local:N for N local worker processes on "
+                        "127.0.0.1 (same results as --jobs 1)")
+    p.add_argument("--out", metavar="DIR",
+                   help="record each finished episode in DIR/episodes.jsonl and the summary "
+                        "in DIR/summary.json (DIR must not hold a run already)")
+    p.add_argument("--resume", metavar="DIR",
+                   help="continue the run recorded in DIR (same settings), skipping the "
+                        "episodes it finished")
+    p.add_argument("--json", metavar="FILE", help="write every run and the summary as JSON")
+    p.add_argument("--plot", metavar="FILE", help="draw the paper's Figure 1 (PNG, SVG, PDF)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar or header")
+    p.set_defaults(func=cmd_synth)

@@ -1,0 +1,74 @@
+"""One interface over the two LTLf-to-DFA backends (SEMANTICS §6).
+
+``build_dfa(formula)`` returns the minimal, complete DFA with canonical numbering (BFS from the
+initial state over letters in increasing order) and the trap marked, whichever backend built it;
+equivalent formulas give identical DFAs.
+"""
+from __future__ import annotations
+
+import time
+
+from typing import Sequence
+
+from sciltl.errors import SciltlError
+from sciltl.core.dfa import DFA, EXPLICIT_MAX_PROPS, SymbolicDFA
+from sciltl.core.ltl import Atom, Formula, props as formula_props, walk
+from sciltl.compiler.automata import mona, native
+
+BACKENDS = ("auto", "native", "mona")
+
+
+def resolve_backend(backend: str = "auto") -> str:
+    """``auto`` is ``mona`` when MONA is on PATH, else ``native``."""
+    if backend not in BACKENDS:
+        raise SciltlError(f"unknown DFA backend {backend!r} (choose from {', '.join(BACKENDS)})")
+    if backend == "auto":
+        return "mona" if mona.mona_path() else "native"
+    return backend
+
+
+def _alphabet(formula: Formula, props: Sequence[str] | None) -> tuple[str, ...]:
+    if any(isinstance(g, Atom) for g in walk(formula)):
+        raise TypeError("build_dfa needs an abstracted formula (Prop/Const leaves), got an Atom")
+    found = formula_props(formula)
+    if props is None:
+        return tuple(found)
+    props = tuple(props)
+    missing = [p for p in found if p not in props]
+    if missing:
+        raise ValueError(f"propositions {missing} of the formula are not in props")
+    if len(set(props)) != len(props):
+        raise ValueError("props has duplicates")
+    return props
+
+
+def build_symbolic(formula: Formula, backend: str = "auto", timeout: float | None = 30.0, *,
+                   props: Sequence[str] | None = None) -> SymbolicDFA:
+    """The backend's automaton before minimization, transitions as cubes over ``props``.
+
+    Works for any number of propositions (the explicit ``DFA`` needs ``2**P`` columns)."""
+    alphabet = _alphabet(formula, props)
+    if resolve_backend(backend) == "mona":
+        return mona.build_symbolic(formula, alphabet, timeout)
+    return native.build_symbolic(formula, alphabet, timeout)
+
+
+def build_dfa(formula: Formula, backend: str = "auto", timeout: float | None = 30.0, *,
+              props: Sequence[str] | None = None) -> DFA:
+    """The minimal complete DFA of an LTLf formula over ``Prop``/``Const`` leaves.
+
+    ``X`` is strong next, ``WX`` weak; words are non-empty traces. ``props`` fixes the alphabet
+    (default: the formula's propositions in order of first appearance; a superset is allowed).
+    ``timeout`` bounds MONA's run (and the native construction)."""
+    alphabet = _alphabet(formula, props)
+    if resolve_backend(backend) == "native":
+        return native.build_dfa(formula, alphabet, timeout)
+    if len(alphabet) > EXPLICIT_MAX_PROPS:
+        raise SciltlError(f"{len(alphabet)} propositions: the explicit DFA would need "
+                          f"2**{len(alphabet)} letters per state; abstract the formula to fewer "
+                          f"propositions (at most {EXPLICIT_MAX_PROPS})")
+    deadline = None if timeout is None else time.monotonic() + timeout
+    return mona.build_symbolic(formula, alphabet, timeout).to_dfa(deadline)
+
+
+__all__ = ["BACKENDS", "build_dfa", "build_symbolic", "resolve_backend"]

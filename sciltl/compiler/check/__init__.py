@@ -1,0 +1,1 @@
+"""The checker: names, types, the model, the predicates and the specs."""

@@ -1,0 +1,1 @@
+"""Formula passes: desugaring, negation normal form, the co-safe check."""

@@ -1,0 +1,1 @@
+"""Text to syntax tree: the lark grammar, the AST, the printer."""

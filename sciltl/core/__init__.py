@@ -1,0 +1,1 @@
+"""The data the compiler hands the runtime: models, formulas, DFAs, labelings."""

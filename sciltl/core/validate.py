@@ -1,0 +1,165 @@
+"""Checking that a :class:`Model` is a POMDP (SEMANTICS §2): every distribution sums to 1.
+
+Used by both file loaders and by the compiler's inline models. All problems are collected and
+raised together as one :class:`SciltlError`, each naming the state, action (and observation)
+concerned and the offending sum, and pointing at the source entry where the caller can say where
+that is (``spans``).
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Union
+
+import numpy as np
+
+from sciltl.errors import Diagnostic, SciltlError, Span
+from sciltl.core.model import ROW_TOL, Model
+
+# Where a problem is in the source. Keys (kind, a, s):
+#   ("T", a, s)     the row T(s, a, ·)
+#   ("O", a, s)     the row O(a, s, ·)   (s is the state reached)
+#   ("init", -1, s) the entry of state s in the initial distribution; ("init", -1, -1) the whole.
+SpanLookup = Union[Callable[[str, int, int], "Span | None"], Mapping[tuple[str, int, int], Span]]
+
+# A broken 65536-state model would otherwise print hundreds of thousands of lines.
+MAX_PER_KIND = 20
+
+
+def _lookup(spans: SpanLookup | None, kind: str, a: int, s: int) -> Span | None:
+    if spans is None:
+        return None
+    if callable(spans):
+        return spans(kind, a, s)
+    return spans.get((kind, a, s))
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.12g}"
+
+
+def _check_shapes(m: Model) -> None:
+    """Array shapes are the producer's contract, not the user's: a mismatch is a bug."""
+    S, A, Z = m.n_states, m.n_actions, m.n_obs
+    if m.values.ndim != 2 or m.values.shape[1] != len(m.var_names) or len(m.domains) != len(m.var_names):
+        raise ValueError("Model.values must be (S, V) with one domain per variable")
+    if m.T_indptr.shape != (A, S + 1):
+        raise ValueError(f"Model.T_indptr has shape {m.T_indptr.shape}, expected {(A, S + 1)}")
+    if len(m.T_indices) != A or len(m.T_probs) != A:
+        raise ValueError("Model.T_indices / T_probs need one array per action")
+    for a in range(A):
+        n = int(m.T_indptr[a, -1])
+        if m.T_indptr[a, 0] != 0 or np.any(np.diff(m.T_indptr[a]) < 0):
+            raise ValueError(f"Model.T_indptr[{a}] is not a CSR pointer array")
+        if m.T_indices[a].shape != (n,) or m.T_probs[a].shape != (n,):
+            raise ValueError(f"Model.T_indices/T_probs[{a}] do not match T_indptr")
+        if n and (m.T_indices[a].min() < 0 or m.T_indices[a].max() >= S):
+            raise ValueError(f"Model.T_indices[{a}] has a state index out of range")
+    if m.O.shape != (A, S, Z):
+        raise ValueError(f"Model.O has shape {m.O.shape}, expected {(A, S, Z)}")
+    if m.init.shape != (S,):
+        raise ValueError(f"Model.init has shape {m.init.shape}, expected {(S,)}")
+    if m.available is not None and m.available.shape != (A, S):
+        raise ValueError(f"Model.available has shape {m.available.shape}, expected {(A, S)}")
+    for v, dom in enumerate(m.domains):
+        if S and (m.values[:, v].min() < 0 or m.values[:, v].max() >= len(dom)):
+            raise ValueError(f"Model.values[:, {v}] indexes outside domain of {m.var_names[v]!r}")
+
+
+class _Collector:
+    def __init__(self) -> None:
+        self.items: list[Diagnostic] = []
+        self._counts: dict[str, int] = {}
+
+    def add(self, kind: str, message: str, span: Span | None) -> None:
+        k = self._counts.get(kind, 0)
+        self._counts[kind] = k + 1
+        if k < MAX_PER_KIND:
+            self.items.append(Diagnostic(message, span))
+
+    def finish(self) -> None:
+        for kind, k in self._counts.items():
+            if k > MAX_PER_KIND:
+                what = {"T": "transition rows", "O": "observation rows", "init": "initial entries"}[kind]
+                self.items.append(Diagnostic(f"... and {k - MAX_PER_KIND} more {what} with problems"))
+        if self.items:
+            raise SciltlError(self.items)
+
+
+def validate_model(model: Model, spans: SpanLookup | None = None) -> None:
+    """Raise SciltlError listing every distribution of ``model`` that is not one.
+
+    Checks, each within ``ROW_TOL``: for every action available in ``s``, ``T(s, a, ·)`` sums to 1;
+    every ``O(a, s', ·)`` sums to 1; ``init`` sums to 1; no entry is negative or NaN/infinite, and
+    no transition row names a successor twice. ``spans(kind, a, s)`` (or a mapping with those
+    keys, see ``SpanLookup``) says where each row was written. Malformed arrays (wrong shapes) are
+    a programming error and raise ValueError instead.
+    """
+    _check_shapes(model)
+    m = model
+    S, A = m.n_states, m.n_actions
+    out = _Collector()
+    sname = m.state_name
+
+    for a in range(A):
+        act = m.actions[a]
+        indptr = m.T_indptr[a]
+        idx, p = m.T_indices[a], m.T_probs[a]
+        counts = np.diff(indptr)
+        rows = np.repeat(np.arange(S), counts)
+        bad_entry = ~np.isfinite(p) | (p < 0)
+        bad_rows = set(np.unique(rows[bad_entry]).tolist())
+        sums = np.bincount(rows, weights=np.where(bad_entry, 0.0, p), minlength=S)
+        # A repeated successor makes the CSR ambiguous to solvers that scatter-assign.
+        if idx.size:
+            key = rows.astype(np.int64) * S + idx
+            order = np.argsort(key, kind="stable")
+            dup = np.flatnonzero(np.diff(key[order]) == 0)
+            dup_rows = np.unique(rows[order][dup]).tolist()
+        else:
+            dup_rows = []
+        avail = np.ones(S, bool) if m.available is None else m.available[a]
+        for s in sorted(bad_rows):
+            q = p[indptr[s]:indptr[s + 1]]
+            j = int(np.flatnonzero(~np.isfinite(q) | (q < 0))[0])
+            to = int(idx[indptr[s] + j])
+            out.add("T", f"transition T({sname(s)}, {act}, {sname(to)}) = {_fmt(float(q[j]))} "
+                         "is not a probability", _lookup(spans, "T", a, s))
+        for s in dup_rows:
+            out.add("T", f"transition row T({sname(s)}, {act}, ·) lists a successor twice",
+                    _lookup(spans, "T", a, s))
+        off = np.flatnonzero(avail & (np.abs(sums - 1.0) > ROW_TOL))
+        for s in off.tolist():
+            if s in bad_rows:
+                continue
+            if counts[s] == 0:
+                msg = (f"no transitions for action {act} in state {sname(s)}: "
+                       f"T({sname(s)}, {act}, ·) sums to 0, not 1")
+            else:
+                msg = (f"transition row T({sname(s)}, {act}, ·) sums to {_fmt(float(sums[s]))}, "
+                       f"not 1 (tolerance {ROW_TOL:g})")
+            out.add("T", msg, _lookup(spans, "T", a, s))
+
+    O = m.O
+    badO = ~np.isfinite(O) | (O < 0)
+    for a, s, o in np.argwhere(badO).tolist():
+        out.add("O", f"observation probability O({m.actions[a]}, {sname(s)}, {m.observations[o]}) = "
+                     f"{_fmt(float(O[a, s, o]))} is not a probability", _lookup(spans, "O", a, s))
+    osums = np.where(badO, 0.0, O).sum(axis=2)
+    rowbad = badO.any(axis=2)
+    for a, s in np.argwhere((np.abs(osums - 1.0) > ROW_TOL) & ~rowbad).tolist():
+        out.add("O", f"observation row O({m.actions[a]}, {sname(s)}, ·) sums to "
+                     f"{_fmt(float(osums[a, s]))}, not 1 (tolerance {ROW_TOL:g})",
+                _lookup(spans, "O", a, s))
+
+    b = m.init
+    badI = ~np.isfinite(b) | (b < 0)
+    for s in np.flatnonzero(badI).tolist():
+        out.add("init", f"initial probability of state {sname(s)} is {_fmt(float(b[s]))}, "
+                        "not a probability",
+                _lookup(spans, "init", -1, s) or _lookup(spans, "init", -1, -1))
+    if not badI.any():
+        tot = float(b.sum())
+        if abs(tot - 1.0) > ROW_TOL:
+            out.add("init", f"initial distribution sums to {_fmt(tot)}, not 1 (tolerance {ROW_TOL:g})",
+                    _lookup(spans, "init", -1, -1))
+    out.finish()

@@ -1,0 +1,1 @@
+"""Closed-loop experiments: episodes, executors, statistics, run folders, sweeps, plots."""

@@ -1,0 +1,164 @@
+"""Episodes on a Dask distributed cluster (``sciltlc synth --scheduler ADDRESS|local:N``).
+
+The compiled model, labeling and DFA are scattered to every worker once
+(``client.scatter(..., broadcast=True)``); each episode task then only carries its index, so
+no worker compiles or receives the model per episode. An episode is a pure function of
+``(seed, index)`` (``episodes.run_episode``), so the results are those of ``jobs=1`` run for
+run, whichever worker runs them and however often: Dask reruns the tasks of a worker that
+dies, and readers de-duplicate by index.
+
+``local:N`` starts a ``LocalCluster`` of ``N`` single-threaded worker processes listening on
+127.0.0.1 only (no dashboard); any other string is a scheduler address (``tcp://host:8786``).
+"""
+from __future__ import annotations
+
+import re
+import uuid
+from typing import Any, Iterator
+
+from sciltl.errors import SciltlError
+from sciltl.core.dfa import DFA
+from sciltl.runtime.limits import MCTSSettings
+from sciltl.runtime.labeling_eval import CompiledLabeling
+from sciltl.core.model import Model
+
+_LOCAL = re.compile(r"local:(\d+)\Z")
+
+
+def _import_distributed():
+    try:
+        import distributed
+    except ImportError:
+        raise SciltlError("--scheduler needs Dask's distributed scheduler: "
+                          "pip install 'sciltl[cluster]' (or \"dask[distributed]\")") from None
+    return distributed
+
+
+def parse_scheduler(spec: str) -> tuple[str, int | None]:
+    """``('local', N)`` for ``local:N``, else ``('address', None)``; errors for nonsense."""
+    spec = spec.strip()
+    m = _LOCAL.match(spec)
+    if m:
+        n = int(m.group(1))
+        if not 1 <= n <= 512:
+            raise SciltlError(f"--scheduler {spec}: the number of local workers must be 1..512")
+        return "local", n
+    if spec.startswith("local"):
+        raise SciltlError(f"--scheduler {spec}: write local:N (N worker processes)")
+    if not spec:
+        raise SciltlError("--scheduler needs an address (tcp://host:port) or local:N")
+    return "address", None
+
+
+def _episode_task(payload: tuple, seed: int, horizon: int, index: int):
+    """Runs on a worker; ``payload`` is the scattered (model, labeling, dfa, settings)."""
+    from sciltl.experiments.episodes import run_episode
+
+    model, cl, dfa, settings = payload
+    return run_episode(model, cl, dfa, settings, seed, horizon, index)
+
+
+# Episodes take a second or more each; none of these needs to look more often than this.
+LOCAL_CLUSTER_CONFIG = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",               # event-loop lag check (20 ms)
+    "distributed.admin.system-monitor.interval": "10s",    # psutil samples (500 ms)
+    "distributed.worker.memory.monitor-interval": "1s",    # nanny's memory check (100 ms)
+    "distributed.scheduler.work-stealing-interval": "1s",  # (100 ms)
+    "distributed.scheduler.worker-saturation": 1.0,        # see DaskEngine.episodes
+}
+
+
+class DaskEngine:
+    """A Dask client (and, for ``local:N``, its own local cluster) that runs episodes.
+
+    Use as a context manager; one engine can run several experiments (a sweep does)."""
+
+    def __init__(self, scheduler: str, processes: bool = True, silence_logs: bool = True,
+                 timeout: float = 20.0) -> None:
+        kind, n = parse_scheduler(scheduler)
+        distributed = _import_distributed()
+        import logging
+
+        self.scheduler = scheduler
+        self.cluster: Any = None
+        level = logging.ERROR if silence_logs else logging.WARNING
+        try:
+            if kind == "local":
+                import dask
+
+                # Loopback only: a local cluster is never reachable from the network. No
+                # dashboard, no sampling profiler, and the periodic monitors slowed down: with
+                # their defaults an idle 2-worker cluster took 12% of a core (measured with
+                # psutil), time the episodes lose on a small machine.
+                with dask.config.set(LOCAL_CLUSTER_CONFIG):
+                    self.cluster = distributed.LocalCluster(
+                        n_workers=n, threads_per_worker=1, processes=processes,
+                        host="127.0.0.1", dashboard_address=None, silence_logs=level)
+                self.client = distributed.Client(self.cluster)
+            else:
+                self.client = distributed.Client(scheduler, timeout=f"{timeout}s")
+        except (OSError, TimeoutError, RuntimeError) as e:
+            # RuntimeError: a local cluster whose workers failed to start
+            self.close()
+            what = "cannot start the local cluster" if kind == "local" \
+                else "cannot reach the scheduler"
+            raise SciltlError(f"--scheduler {scheduler}: {what} ({e})") from None
+
+    def __enter__(self) -> "DaskEngine":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Cancel what is left, close the client and the local cluster (if ours)."""
+        client = getattr(self, "client", None)
+        if client is not None:
+            try:
+                client.close(timeout=10)
+            except Exception:   # closing after an interruption: best effort, never a traceback
+                pass
+            self.client = None
+        if self.cluster is not None:
+            try:
+                self.cluster.close(timeout=10)
+            except Exception:
+                pass
+            self.cluster = None
+
+    @property
+    def n_workers(self) -> int:
+        return len(self.client.scheduler_info(n_workers=-1)["workers"])
+
+    def episodes(self, model: Model, cl: CompiledLabeling, dfa: DFA, settings: MCTSSettings,
+                 indices: list[int], seed: int, horizon: int) -> Iterator:
+        """Run the episodes on the cluster; yield results as they finish (``as_completed``)."""
+        distributed = _import_distributed()
+        if not indices:
+            return
+        payload = self.client.scatter((model, cl, dfa, settings), broadcast=True, hash=False)
+        tag = uuid.uuid4().hex[:8]      # a fresh key space per experiment on a shared cluster
+
+        def submit(i: int):
+            return self.client.submit(_episode_task, payload, int(seed), int(horizon), int(i),
+                                      key=f"sciltl-episode-{tag}-{i}", pure=False, retries=2)
+
+        # Every episode is submitted at once and the scheduler holds them in its queue,
+        # handing the next one to a worker as soon as it finishes one (a local cluster sets
+        # the worker saturation to 1: one episode per worker thread, none waiting behind a
+        # long one while another worker idles at the end of the run), with no round trip
+        # through this client in between.
+        futures = {submit(i) for i in indices}
+        pending = distributed.as_completed(futures)
+        try:
+            for fut in pending:
+                futures.discard(fut)    # its result leaves the cluster's memory once read
+                try:
+                    yield fut.result()
+                except distributed.KilledWorker as e:
+                    raise SciltlError(f"episode {fut.key.rsplit('-', 1)[-1]} killed its workers "
+                                      f"repeatedly; giving up ({e})") from None
+        finally:
+            self.client.cancel(list(futures))
+            self.client.cancel([payload])

@@ -1,0 +1,126 @@
+"""Closed-loop runs: MCTS decides, the model plays the environment, statistics over many runs.
+
+A run draws the hidden state from ``s_init``, then repeats: the controller searches and acts,
+the model samples ``s' ~ T(s, a, ·)`` and ``o ~ O(a, s', ·)``, the controller updates its
+exact belief and DFA state. It ends in ``success`` (acceptance), ``violated`` (the DFA's trap),
+``stuck`` (no action allowed in every state of the belief) or ``timeout`` (``horizon`` actions).
+
+Run ``i`` of an experiment with seed ``seed`` takes its random streams from
+``SeedSequence(seed, spawn_key=(i, 0))`` (environment) and ``(i, 1)`` (MCTS), so runs are
+independent of each other and of how they are spread over processes: ``jobs=N`` or a Dask
+cluster gives the same results as ``jobs=1``.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass, field, replace
+
+import numpy as np
+
+from sciltl.errors import SciltlError
+from sciltl.core.dfa import DFA
+from sciltl.runtime.controller import Controller
+from sciltl.runtime.limits import MCTSSettings
+from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
+from sciltl.core.labels import Labeling
+from sciltl.core.model import Model
+
+OUTCOMES = ("success", "violated", "stuck", "timeout")
+
+
+@dataclass
+class EpisodeResult:
+    seed: int
+    index: int | None
+    outcome: str                    # one of OUTCOMES
+    steps: int                      # actions taken
+    actions: list[int] = field(default_factory=list)
+    observations: list[int] = field(default_factory=list)
+    states: list[int] = field(default_factory=list)        # hidden states s_0 … s_steps
+    binf: list[float] = field(default_factory=list)        # ‖b_t‖∞ for t = 0 … steps
+    decision_times: list[float] = field(default_factory=list)   # seconds per act()
+    values: list[float] = field(default_factory=list)      # root estimate at each decision
+    sims: list[int] = field(default_factory=list)          # simulations at each decision
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _streams(seed: int, index: int | None) -> tuple[np.random.Generator, int]:
+    key = () if index is None else (int(index),)
+    env = np.random.default_rng(np.random.SeedSequence(seed, spawn_key=key + (0,)))
+    planner = int(np.random.SeedSequence(seed, spawn_key=key + (1,))
+                  .generate_state(1, np.uint64)[0])
+    return env, planner
+
+
+def _sample_next(model: Model, rng: np.random.Generator, s: int, a: int) -> tuple[int, int]:
+    lo, hi = int(model.T_indptr[a][s]), int(model.T_indptr[a][s + 1])
+    probs = model.T_probs[a][lo:hi]
+    k = int(rng.choice(hi - lo, p=probs / probs.sum()))
+    s2 = int(model.T_indices[a][lo + k])
+    row = model.O[a, s2]
+    o = int(rng.choice(row.shape[0], p=row / row.sum()))
+    return s2, o
+
+
+def run_episode(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
+                settings: MCTSSettings | None = None, seed: int = 0, horizon: int = 100,
+                index: int | None = None) -> EpisodeResult:
+    """One closed-loop run (see the module docstring); ``index`` selects run ``i`` of an
+    experiment's seed."""
+    settings = settings or MCTSSettings()
+    cl = labeling if isinstance(labeling, CompiledLabeling) \
+        else compile_labeling(labeling, model.n_states)
+    env, planner_seed = _streams(seed, index)
+    s = int(env.choice(model.n_states, p=model.init / model.init.sum()))
+    ctl = Controller.from_settings(model, cl, dfa, settings, seed=planner_seed)
+    res = EpisodeResult(seed=int(seed), index=index, outcome="timeout", steps=0,
+                        states=[s], binf=[ctl.belief.max_prob()])
+    for _ in range(horizon):
+        if ctl.done:
+            break
+        t0 = time.perf_counter()
+        try:
+            a = ctl.act()
+        except SciltlError:
+            res.outcome = "stuck"
+            return res
+        res.decision_times.append(time.perf_counter() - t0)
+        res.values.append(ctl.value)
+        res.sims.append(ctl.engine.last_sims)
+        s, o = _sample_next(model, env, s, a)
+        ctl.observe(a, o)
+        res.actions.append(a)
+        res.observations.append(o)
+        res.states.append(s)
+        res.binf.append(ctl.belief.max_prob())
+        res.steps += 1
+    if ctl.status == "accepted":
+        res.outcome = "success"
+    elif ctl.status == "trap":
+        res.outcome = "violated"
+    return res
+
+
+# -- limits -----------------------------------------------------------------------------------
+
+
+# -- experiments ------------------------------------------------------------------------------
+
+
+def warm_up(model: Model, cl: CompiledLabeling, dfa: DFA, settings: MCTSSettings) -> None:
+    """Compile (or load from numba's cache) the search code before any decision is timed;
+    forked workers inherit it. Draws from a generator of its own: no run's result changes."""
+    ctl = Controller.from_settings(model, cl, dfa, replace(settings, sims=1, time_budget=None,
+                                                           reuse=False), seed=0)
+    if not ctl.done:
+        try:
+            ctl.act()
+        except SciltlError:
+            pass   # a stuck prior belief: run_episode reports it
+
+
+# -- statistics -------------------------------------------------------------------------------
+
+

@@ -1,0 +1,156 @@
+"""Where episodes run: in this process, in a pool of worker processes, or on a Dask cluster.
+
+``iter_episodes`` is the one interface; results never depend on which executor runs them.
+"""
+from __future__ import annotations
+
+import multiprocessing as mp
+import signal
+import time
+from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
+from dataclasses import dataclass
+from typing import Callable, Iterable, Iterator
+
+from sciltl.core.dfa import DFA
+from sciltl.core.labels import Labeling
+from sciltl.core.model import Model
+from sciltl.errors import SciltlError
+from sciltl.experiments.distributed import DaskEngine
+from sciltl.experiments.episodes import EpisodeResult, run_episode, warm_up
+from sciltl.experiments.stats import summarize
+from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
+from sciltl.runtime.limits import MCTSSettings, check_limits
+
+
+_WORKER: dict = {}
+
+
+def _worker_init(model, cl, dfa, settings, seed, horizon) -> None:
+    # Ctrl-C at a terminal reaches the whole process group: the parent stops the pool itself,
+    # so the workers ignore SIGINT rather than each print a KeyboardInterrupt traceback; and
+    # SIGTERM (how the pool stops them) must end them quietly, whatever the parent installed.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    _WORKER.update(model=model, cl=cl, dfa=dfa, settings=settings, seed=seed, horizon=horizon)
+
+
+def _worker_run(i: int) -> EpisodeResult:
+    w = _WORKER
+    return run_episode(w["model"], w["cl"], w["dfa"], w["settings"], w["seed"], w["horizon"], i)
+
+
+def iter_episodes(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
+                  settings: MCTSSettings | None = None, indices: Iterable[int] = (),
+                  seed: int = 0, horizon: int = 100, jobs: int = 1,
+                  scheduler: str | None = None) -> Iterator[EpisodeResult]:
+    """Run the episodes ``indices`` of an experiment; yield each result as it finishes.
+
+    In one process (``jobs=1``) they come in order; with ``jobs > 1`` worker processes, or on
+    a Dask cluster (``scheduler``: an address or ``local:N``, see ``sciltl.experiments.distributed``)
+    they come as they finish. Each result is the same whatever runs it. Closing the generator
+    (or an exception in the consumer, such as ``KeyboardInterrupt``) stops the workers."""
+    settings = settings or MCTSSettings()
+    cl = labeling if isinstance(labeling, CompiledLabeling) \
+        else compile_labeling(labeling, model.n_states)
+    check_limits(model, settings)
+    todo = [int(i) for i in indices]
+    if todo and scheduler is None:
+        warm_up(model, cl, dfa, settings)
+    if scheduler is not None:
+
+        with DaskEngine(scheduler) as engine:
+            yield from engine.episodes(model, cl, dfa, settings, todo, seed, horizon)
+    elif jobs <= 1 or len(todo) <= 1:
+        for i in todo:
+            yield run_episode(model, cl, dfa, settings, seed, horizon, i)
+    else:
+        yield from _pool_episodes(model, cl, dfa, settings, todo, seed, horizon, jobs)
+
+
+MAX_WORKER_DEATHS = 2   # an episode whose worker dies this often is an error, not bad luck
+
+
+def _pool_episodes(model, cl, dfa, settings, todo: list[int], seed: int, horizon: int,
+                   jobs: int) -> Iterator[EpisodeResult]:
+    """Episodes on local worker processes. A worker that dies (killed, out of memory) breaks
+    the pool: the episodes it had not returned are run again on a new pool, and since an
+    episode depends only on its index, the rerun gives the result the lost run would have."""
+
+    methods = mp.get_all_start_methods()
+    ctx = mp.get_context("fork" if "fork" in methods else "spawn")
+    left = list(todo)
+    deaths: dict[int, int] = {}
+    while left:
+        ex = ProcessPoolExecutor(min(jobs, len(left)), mp_context=ctx, initializer=_worker_init,
+                                 initargs=(model, cl, dfa, settings, seed, horizon))
+        futures = {ex.submit(_worker_run, i): i for i in left}
+        broken = False
+        try:
+            pending = set(futures)
+            while pending:
+                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+                for f in done:
+                    try:
+                        r = f.result()
+                    except BrokenProcessPool:
+                        broken = True
+                        continue
+                    left.remove(futures[f])
+                    yield r
+                if broken:
+                    break
+        finally:
+            # On interruption or a broken pool, stop the workers now rather than after their
+            # current episode.
+            procs = list(getattr(ex, "_processes", {}).values())
+            ex.shutdown(wait=False, cancel_futures=True)
+            for p in procs:
+                if p.is_alive():
+                    p.terminate()
+            for p in procs:
+                p.join()
+        if broken:
+            for i in left:
+                deaths[i] = deaths.get(i, 0) + 1
+            worst = max(left, key=lambda i: deaths[i])
+            if deaths[worst] > MAX_WORKER_DEATHS:
+                raise SciltlError(f"worker processes died {deaths[worst]} times while episode "
+                                  f"{worst} was running or waiting (out of memory? killed?)")
+
+
+@dataclass
+class ExperimentResult:
+    settings: MCTSSettings
+    seed: int
+    horizon: int
+    results: list[EpisodeResult]
+    wall_time: float
+
+    def summary(self) -> dict:
+        d = summarize(self.results)
+        d.update(settings=self.settings.as_dict(), seed=self.seed, horizon=self.horizon,
+                 wall_time=self.wall_time)
+        return d
+
+
+def run_experiment(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
+                   settings: MCTSSettings | None = None, runs: int = 100, seed: int = 0,
+                   horizon: int = 100, jobs: int = 1,
+                   progress: Callable[[int, EpisodeResult], None] | None = None,
+                   scheduler: str | None = None) -> ExperimentResult:
+    """``runs`` independent runs; ``jobs`` worker processes or a Dask ``scheduler`` (results do
+    not depend on either).
+
+    ``progress(done, result)`` is called as each run finishes; ``results`` are in run order."""
+    settings = settings or MCTSSettings()
+    t0 = time.perf_counter()
+    results: list[EpisodeResult] = []
+    for r in iter_episodes(model, labeling, dfa, settings, range(runs), seed, horizon, jobs,
+                           scheduler):
+        results.append(r)
+        if progress:
+            progress(len(results), r)
+    # Sorted so that the summary (float sums included) does not depend on finishing order.
+    results.sort(key=lambda r: r.index)
+    return ExperimentResult(settings, seed, horizon, results, time.perf_counter() - t0)

@@ -1,0 +1,95 @@
+"""Statistics over a synthesis experiment's runs: success rate, Wilson interval, the summary."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from sciltl.experiments.episodes import OUTCOMES, EpisodeResult
+
+
+def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
+    """The Wilson score interval for ``k`` successes in ``n`` trials (95% by default)."""
+    if n == 0:
+        return (0.0, 1.0)
+    p = k / n
+    den = 1 + z * z / n
+    mid = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return (max(0.0, mid - half), min(1.0, mid + half))
+
+
+def binf_curve(results: list[EpisodeResult], threshold: float = 0.9,
+               only_success: bool = True) -> np.ndarray:
+    """Mean ``‖b_t‖∞`` over runs at each ``t``, each run's value held once it passes
+    ``threshold`` and held at its last value after the run ends (the paper's Figure 1)."""
+    rs = [r for r in results if r.outcome == "success" or not only_success]
+    if not rs:
+        return np.zeros(0)
+    T = max(len(r.binf) for r in rs)
+    out = np.zeros((len(rs), T))
+    for i, r in enumerate(rs):
+        v = np.array(r.binf, dtype=float)
+        hit = np.flatnonzero(v > threshold)
+        if hit.size:
+            v[hit[0]:] = v[hit[0]]
+        out[i, :v.size] = v
+        out[i, v.size:] = v[-1]
+    return out.mean(axis=0)
+
+
+def summarize(results: list[EpisodeResult]) -> dict:
+    """Success rate with its 95% Wilson interval, steps of successful runs, failures by cause,
+    time per decision and simulation throughput."""
+    n = len(results)
+    succ = [r for r in results if r.outcome == "success"]
+    k = len(succ)
+    steps = np.array([r.steps for r in succ], dtype=float)
+    times = np.array([t for r in results for t in r.decision_times], dtype=float)
+    sims = np.array([s for r in results for s in r.sims], dtype=float)
+    lo, hi = wilson_interval(k, n)
+    return {
+        "runs": n,
+        "successes": k,
+        "success_rate": k / n if n else 0.0,
+        "wilson95": (lo, hi),
+        "steps_success_mean": float(steps.mean()) if k else float("nan"),
+        "steps_success_std": float(steps.std(ddof=1)) if k > 1 else float("nan"),
+        "steps_success": [int(x) for x in steps],
+        "failures": {c: sum(r.outcome == c for r in results) for c in OUTCOMES[1:]},
+        "decisions": int(times.size),
+        "decision_time_mean": float(times.mean()) if times.size else float("nan"),
+        "decision_time_median": float(np.median(times)) if times.size else float("nan"),
+        "sims_per_second": float(sims.sum() / times.sum()) if times.size and times.sum() > 0
+        else float("nan"),
+    }
+
+
+def format_summary(summary: dict, title: str | None = None) -> str:
+    """The summary as an aligned text table."""
+    s = summary
+    lo, hi = s["wilson95"]
+    rows = [
+        ("runs", f"{s['runs']}"),
+        ("successes", f"{s['successes']} ({100 * s['success_rate']:.1f}%, "
+                      f"95% CI {100 * lo:.1f}–{100 * hi:.1f}%)"),
+        ("steps (successes)", f"{s['steps_success_mean']:.2f} ± {s['steps_success_std']:.2f}"),
+    ]
+    for cause, cnt in s["failures"].items():
+        rows.append((f"failures: {cause}", f"{cnt}"))
+    rows += [
+        ("decisions", f"{s['decisions']}"),
+        ("time per decision", f"{1e3 * s['decision_time_mean']:.2f} ms mean, "
+                              f"{1e3 * s['decision_time_median']:.2f} ms median"),
+        ("simulations / s", f"{s['sims_per_second']:,.0f}"),
+    ]
+    if "wall_time" in s:
+        rows.append(("wall time", f"{s['wall_time']:.2f} s"))
+    if "settings" in s:
+        st = s["settings"]
+        rows.append(("settings", ", ".join(f"{k}={v}" for k, v in st.items()
+                                          if v is not None)))
+    w = max(len(r[0]) for r in rows)
+    lines = [title] if title else []
+    lines += [f"{name.ljust(w)}  {val}" for name, val in rows]
+    return "\n".join(lines)

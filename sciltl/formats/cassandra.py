@@ -1,0 +1,495 @@
+"""Reader for Cassandra's ``.POMDP`` format (pomdp-solve, SARSOP/APPL, pomdp.org examples).
+
+The format is free-form: whitespace (newlines included) only separates tokens, ``#`` starts a
+comment, and ``:`` is a token of its own (``T:listen``, ``*:``). So the reader tokenizes the whole
+file, remembering each token's line and column, and parses the token stream:
+
+    preamble   discount: x | values: reward|cost | states: N|names | actions: .. | observations: ..
+    start      start: vector | start: <state> | start: uniform | start include: s.. | start exclude: s..
+    entries    T: a : s : s' p | T: a : s row|uniform|reset | T: a matrix|uniform|identity
+               O: a : s' : o p | O: a : s' row|uniform     | O: a matrix|uniform
+               R: a : s : s' : o v | R: a : s : s' row     | R: a : s matrix
+
+``*`` is a wildcard in every position; states, actions and observations may be named or numbered
+(0-based) even where the header gives names; later entries override earlier ones element by
+element (a row or matrix overrides whole rows). Rewards are syntax-checked and dropped.
+
+Numbers in these files are printed with ~6 digits, so a row of three ``0.333333`` sums to
+0.999999. Rows, observation rows and the start vector off by more than ``ROW_TOL`` but within
+``RENORM_TOL`` of 1 are rescaled to sum to 1 (noted in ``meta["notes"]``); anything further off
+is left for ``validate_model`` to reject with the entry's location.
+
+The result has one state variable ``state``. Its domain is the state names when the header lists
+names, and the integers ``0 .. N-1`` when it gives a count ``states: N`` (so ``b[3]`` and
+``P(state >= 3)`` both work). Actions and observations are always strings (``"0"``.. for counts).
+"""
+from __future__ import annotations
+
+import difflib
+import re
+from pathlib import Path
+
+import numpy as np
+
+from sciltl.errors import SciltlError, Span, read_text
+from sciltl.core.model import ROW_TOL, Model
+from sciltl.core.validate import validate_model
+
+RENORM_TOL = 1e-5
+
+_TOKEN = re.compile(r"[^\s:#]+|:")
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\Z")
+_INT = re.compile(r"\d+\Z")
+_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-.+']*\Z")
+_HEADER = ("discount", "values", "states", "actions", "observations")
+_ENTRY = ("T", "O", "R")
+# Words that begin a line of the format: as names they would make a forgotten ':' swallow the
+# rest of the file into a name list (pomdp-solve's lexer reserves them too).
+_RESERVED = frozenset(_HEADER + _ENTRY + ("start",))
+
+
+class _Sel:
+    """A resolved reference: one index, or every index (``*``)."""
+
+    __slots__ = ("index",)
+
+    def __init__(self, index: int | None) -> None:
+        self.index = index
+
+    def each(self, n: int) -> range:
+        return range(n) if self.index is None else range(self.index, self.index + 1)
+
+    @property
+    def np(self) -> slice | int:
+        return slice(None) if self.index is None else self.index
+
+
+class _Parser:
+    def __init__(self, text: str, file: str) -> None:
+        self.file = file
+        texts: list[str] = []
+        lines: list[int] = []
+        cols: list[int] = []
+        for ln, line in enumerate(text.splitlines(), 1):
+            cut = line.find("#")
+            if cut >= 0:
+                line = line[:cut]
+            for m in _TOKEN.finditer(line):
+                texts.append(m.group())
+                lines.append(ln)
+                cols.append(m.start() + 1)
+        self.t, self.ln, self.cl = texts, lines, cols
+        self.n = len(texts)
+        self.i = 0
+
+    # -- tokens -------------------------------------------------------------------------------
+    def span(self, i: int, j: int | None = None) -> Span:
+        """Span from token i to token j (inclusive); past the end, the last token."""
+        if self.n == 0:
+            return Span(self.file, 1, 1, 1, 1)
+        i = min(i, self.n - 1)
+        j = i if j is None else min(j, self.n - 1)
+        return Span(self.file, self.ln[i], self.cl[i], self.ln[j], self.cl[j] + len(self.t[j]))
+
+    def err(self, msg: str, i: int | None = None, j: int | None = None) -> SciltlError:
+        return SciltlError(msg, self.span(self.i if i is None else i, j))
+
+    def peek(self, k: int = 0) -> str | None:
+        return self.t[self.i + k] if self.i + k < self.n else None
+
+    def what(self, k: int = 0) -> str:
+        tok = self.peek(k)
+        return "the end of the file" if tok is None else repr(tok)
+
+    def expect_colon(self, after: str) -> None:
+        if self.peek() != ":":
+            raise self.err(f"expected ':' after {after}, found {self.what()}")
+        self.i += 1
+
+    def at_keyword(self) -> bool:
+        """Is the next token the start of a header line, a start line or an entry?"""
+        tok = self.peek()
+        if tok in _HEADER or tok in _ENTRY:
+            return self.peek(1) == ":"
+        if tok == "start":
+            return self.peek(1) == ":" or (self.peek(1) in ("include", "exclude") and self.peek(2) == ":")
+        return False
+
+    def number(self, what: str) -> float:
+        tok = self.peek()
+        if tok is None or not _NUMBER.match(tok):
+            raise self.err(f"expected {what}, found {self.what()}")
+        self.i += 1
+        return float(tok)
+
+    def numbers(self, count: int, what: str) -> list[float]:
+        """Exactly ``count`` numbers; a short list is reported where it stops."""
+        i0, stop = self.i, min(self.i + count, self.n)
+        out: list[float] = []
+        for k in range(i0, stop):
+            tok = self.t[k]
+            if not _NUMBER.match(tok):
+                break
+            out.append(float(tok))
+        if len(out) < count:
+            self.i = i0 + len(out)
+            if out:  # point at the short group itself, not at whatever follows it
+                raise self.err(f"expected {count} numbers for {what}, found {len(out)} "
+                               f"(followed by {self.what()})", i0, self.i - 1)
+            raise self.err(f"expected {count} numbers for {what}, found {self.what()}")
+        self.i = stop
+        return out
+
+    # -- header -------------------------------------------------------------------------------
+    def names(self, kind: str) -> tuple[tuple[str, ...] | None, int, list[Span]]:
+        """``N`` or a list of names; returns (names or None for a count, count, declaration spans)."""
+        i0 = self.i
+        tok = self.peek()
+        if tok is not None and _INT.match(tok) and (self.i + 1 >= self.n or self._keyword_at(self.i + 1)):
+            n = int(tok)
+            if n < 1:
+                raise self.err(f"a model needs at least one {kind[:-1]}, the header says {n}")
+            self.i += 1
+            return None, n, [self.span(i0)] * n
+        out: list[str] = []
+        spans: list[Span] = []
+        seen: dict[str, int] = {}
+        while self.i < self.n and not self.at_keyword():
+            tok = self.t[self.i]
+            if tok in _RESERVED:
+                raise self.err(f"{tok!r} starts a header line or an entry and cannot be a name here; "
+                               f"expected ':' after it")
+            if not _NAME.match(tok):
+                raise self.err(f"expected a name in the list of {kind} (names start with a letter), found {tok!r}")
+            if tok in seen:
+                raise self.err(f"{kind[:-1]} {tok!r} is declared twice")
+            seen[tok] = len(out)
+            out.append(tok)
+            spans.append(self.span(self.i))
+            self.i += 1
+        if not out:
+            raise self.err(f"expected a count or a list of names after '{kind}:', found {self.what()}", i0)
+        return tuple(out), len(out), spans
+
+    def _keyword_at(self, i: int) -> bool:
+        save, self.i = self.i, i
+        try:
+            return self.at_keyword()
+        finally:
+            self.i = save
+
+
+class _Space:
+    """One of the three name spaces: resolves ``*``, indices and names."""
+
+    def __init__(self, kind: str, names: tuple[str, ...] | None, n: int, decl: list[Span]) -> None:
+        self.kind, self.names, self.n, self.decl = kind, names, n, decl
+        self.index = {nm: k for k, nm in enumerate(names)} if names else {}
+
+    def label(self, k: int) -> str:
+        return self.names[k] if self.names else str(k)
+
+
+def _ref(p: _Parser, space: _Space, allow_star: bool = True) -> _Sel:
+    tok = p.peek()
+    if tok is None or tok == ":":
+        raise p.err(f"expected a {space.kind}, found {p.what()}")
+    if tok == "*" and allow_star:
+        p.i += 1
+        return _Sel(None)
+    if _INT.match(tok):
+        k = int(tok)
+        if k >= space.n:
+            raise p.err(f"{space.kind} index {k} is out of range: the header declares {space.n} "
+                        f"{space.kind}s (numbered from 0)")
+        p.i += 1
+        return _Sel(k)
+    k = space.index.get(tok)
+    if k is None:
+        hint = difflib.get_close_matches(tok, space.index, n=1)
+        extra = f"; did you mean {hint[0]!r}?" if hint else ""
+        if not space.names:
+            extra = f"; the header gives only a count ({space.n}), so use 0..{space.n - 1}"
+        raise p.err(f"unknown {space.kind} {tok!r}{extra}")
+    p.i += 1
+    return _Sel(k)
+
+
+def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) -> Model:
+    """Parse the text of a ``.POMDP`` file into a validated Model (see the module doc)."""
+    p = _Parser(text, file)
+    if p.n == 0:
+        raise SciltlError("empty .POMDP file: no header (states:, actions:, observations:)",
+                          Span(file, 1, 1, 1, 1))
+    header: dict[str, object] = {}
+    spaces: dict[str, _Space] = {}
+    while p.i < p.n and p.peek() in _HEADER and p.peek(1) == ":":
+        key_i = p.i
+        key = p.t[p.i]
+        if key in header or key in spaces:
+            raise p.err(f"'{key}:' is given twice", key_i)
+        p.i += 2
+        if key == "discount":
+            header[key] = p.number("a discount factor")
+        elif key == "values":
+            tok = p.peek()
+            if tok not in ("reward", "rewards", "cost", "costs"):
+                raise p.err(f"expected 'reward' or 'cost' after 'values:', found {p.what()}")
+            header[key] = tok.rstrip("s")
+            p.i += 1
+        else:
+            names, n, decl = p.names(key)
+            spaces[key] = _Space(key[:-1], names, n, decl)
+    for key in ("states", "actions", "observations"):
+        if key not in spaces:
+            raise p.err(f"the header does not declare '{key}:' (it must come before start: and the "
+                        f"T:/O:/R: entries), found {p.what()}")
+    St, Ac, Ob = spaces["states"], spaces["actions"], spaces["observations"]
+    S, A, Z = St.n, Ac.n, Ob.n
+    spans: list[Span] = []
+    notes: list[str] = []
+
+    # -- start ------------------------------------------------------------------------------------
+    init = np.full(S, 1.0 / S)
+    init_span = -1
+    if p.peek() == "start":
+        i0 = p.i
+        p.i += 1
+        mode = None
+        if p.peek() in ("include", "exclude"):
+            mode = p.t[p.i]
+            p.i += 1
+        p.expect_colon("'start'" if mode is None else f"'start {mode}'")
+        if mode is None:
+            tok = p.peek()
+            if tok is not None and _NUMBER.match(tok):
+                init = np.array(p.numbers(S, f"the start vector ({S} states)"))
+            elif tok == "uniform":
+                p.i += 1
+            else:
+                init = np.zeros(S)
+                init[_ref(p, St, allow_star=False).index] = 1.0
+        else:
+            chosen = np.zeros(S, bool)
+            while p.i < p.n and not p.at_keyword():
+                chosen[_ref(p, St, allow_star=False).index] = True
+            if not chosen.any():
+                raise p.err(f"expected a list of states after 'start {mode}:', found {p.what()}")
+            if mode == "exclude":
+                chosen = ~chosen
+                if not chosen.any():
+                    raise p.err("'start exclude:' excludes every state", i0, p.i - 1)
+            init = chosen / chosen.sum()
+        spans.append(p.span(i0, p.i - 1))
+        init_span = len(spans) - 1
+
+    # -- entries --------------------------------------------------------------------------------
+    rows: list[list[dict[int, float] | None]] = [[None] * S for _ in range(A)]
+    T_src = np.full((A, S), -1, np.int32)
+    O = np.zeros((A, S, Z))
+    O_src = np.full((A, S), -1, np.int32)
+    last = "the header"
+
+    def set_row(a_sel: _Sel, s_sel: _Sel, row: dict[int, float], sid: int) -> None:
+        for a in a_sel.each(A):
+            r = rows[a]
+            for s in s_sel.each(S):
+                r[s] = dict(row)
+        T_src[a_sel.np, s_sel.np] = sid
+
+    while p.i < p.n:
+        i0 = p.i
+        kw = p.peek()
+        if kw not in _ENTRY or p.peek(1) != ":":
+            if kw == "start" or (kw in _HEADER and p.peek(1) == ":"):
+                raise p.err(f"'{kw}:' must come before the T:/O:/R: entries")
+            if kw is not None and _NUMBER.match(kw):
+                raise p.err(f"unexpected number {kw!r}: {last} already has all its values")
+            raise p.err(f"expected an entry 'T:', 'O:' or 'R:', found {p.what()}")
+        p.i += 2
+        a_sel = _ref(p, Ac)
+        if kw == "T":
+            if p.peek() == ":":
+                p.i += 1
+                s_sel = _ref(p, St)
+                if p.peek() == ":":
+                    p.i += 1
+                    t_sel = _ref(p, St)
+                    prob = p.number("a probability")
+                    spans.append(p.span(i0, p.i - 1))
+                    sid = len(spans) - 1
+                    for a in a_sel.each(A):
+                        for s in s_sel.each(S):
+                            r = rows[a][s]
+                            if r is None:
+                                r = rows[a][s] = {}
+                            if t_sel.index is None:
+                                # Zeros are dropped: "T: * : * : * 0.0" then clears in O(A*S).
+                                if prob == 0.0:
+                                    r.clear()
+                                else:
+                                    r.update(dict.fromkeys(range(S), prob))
+                            elif prob == 0.0:
+                                r.pop(t_sel.index, None)
+                            else:
+                                r[t_sel.index] = prob
+                    T_src[a_sel.np, s_sel.np] = sid
+                    last = "the entry at " + str(spans[sid])
+                    continue
+                tok = p.peek()
+                if tok == "uniform":
+                    p.i += 1
+                    row = dict.fromkeys(range(S), 1.0 / S)
+                elif tok == "reset":
+                    p.i += 1
+                    nz = np.flatnonzero(init)
+                    row = dict(zip(nz.tolist(), init[nz].tolist()))
+                else:
+                    vals = p.numbers(S, f"a row of T ({S} states)")
+                    row = {j: v for j, v in enumerate(vals) if v != 0.0}
+                spans.append(p.span(i0, p.i - 1))
+                set_row(a_sel, s_sel, row, len(spans) - 1)
+            else:
+                tok = p.peek()
+                if tok in ("uniform", "identity"):
+                    p.i += 1
+                    spans.append(p.span(i0, p.i - 1))
+                    sid = len(spans) - 1
+                    for s in range(S):
+                        row = dict.fromkeys(range(S), 1.0 / S) if tok == "uniform" else {s: 1.0}
+                        set_row(a_sel, _Sel(s), row, sid)
+                else:
+                    for s in range(S):
+                        r0 = p.i
+                        vals = p.numbers(S, f"row {s} of the {S}x{S} matrix of T")
+                        spans.append(p.span(i0, p.i - 1) if s == 0 else p.span(r0, p.i - 1))
+                        set_row(a_sel, _Sel(s), {j: v for j, v in enumerate(vals) if v != 0.0},
+                                len(spans) - 1)
+        elif kw == "O":
+            if p.peek() == ":":
+                p.i += 1
+                s_sel = _ref(p, St)
+                if p.peek() == ":":
+                    p.i += 1
+                    o_sel = _ref(p, Ob)
+                    O[a_sel.np, s_sel.np, o_sel.np] = p.number("a probability")
+                else:
+                    if p.peek() == "uniform":
+                        p.i += 1
+                        O[a_sel.np, s_sel.np, :] = 1.0 / Z
+                    else:
+                        O[a_sel.np, s_sel.np, :] = p.numbers(Z, f"a row of O ({Z} observations)")
+                spans.append(p.span(i0, p.i - 1))
+                O_src[a_sel.np, s_sel.np] = len(spans) - 1
+            else:
+                tok = p.peek()
+                if tok == "uniform" or (tok == "identity" and S == Z):
+                    p.i += 1
+                    O[a_sel.np] = np.full((S, Z), 1.0 / Z) if tok == "uniform" else np.eye(S)
+                    spans.append(p.span(i0, p.i - 1))
+                    O_src[a_sel.np, :] = len(spans) - 1
+                elif tok == "identity":
+                    raise p.err(f"'identity' needs as many observations as states ({Z} vs {S})")
+                else:
+                    for s in range(S):
+                        r0 = p.i
+                        O[a_sel.np, s, :] = p.numbers(Z, f"row {s} of the {S}x{Z} matrix of O")
+                        spans.append(p.span(i0, p.i - 1) if s == 0 else p.span(r0, p.i - 1))
+                        O_src[a_sel.np, s] = len(spans) - 1
+        else:  # R: checked for well-formedness only
+            p.expect_colon("the action of an R: entry")
+            _ref(p, St)
+            if p.peek() == ":":
+                p.i += 1
+                _ref(p, St)
+                if p.peek() == ":":
+                    p.i += 1
+                    _ref(p, Ob)
+                    p.number("a reward value")
+                else:
+                    p.numbers(Z, f"a row of R ({Z} observations)")
+            else:
+                p.numbers(S * Z, f"an {S}x{Z} matrix of R")
+        last = f"the {kw}: entry at {p.span(i0)}"
+
+    # -- rounding repair ------------------------------------------------------------------------
+    def rescale_note(kind: str, count: int, worst: float) -> None:
+        if count:
+            notes.append(f"{count} {kind} summed to within {worst:.2g} of 1 (rounded numbers in "
+                         f"the file) and were rescaled to sum to 1")
+
+    tot = float(init.sum())
+    if init_span >= 0 and ROW_TOL < abs(tot - 1.0) <= RENORM_TOL and (init >= 0).all():
+        init = init / tot
+        notes.append(f"the start vector summed to {tot:.12g} and was rescaled to sum to 1")
+    count, worst = 0, 0.0
+    for a in range(A):
+        for s, r in enumerate(rows[a]):
+            if r:
+                sm = sum(r.values())
+                dev = abs(sm - 1.0)
+                if ROW_TOL < dev <= RENORM_TOL and min(r.values()) >= 0:
+                    for k in r:
+                        r[k] /= sm
+                    count, worst = count + 1, max(worst, dev)
+    rescale_note("transition rows", count, worst)
+    osum = O.sum(axis=2)
+    dev = np.abs(osum - 1.0)
+    fix = (dev <= RENORM_TOL) & (dev > ROW_TOL) & (O >= 0).all(axis=2)
+    if fix.any():
+        O[fix] /= osum[fix][:, None]
+        rescale_note("observation rows", int(fix.sum()), float(np.abs(osum[fix] - 1.0).max()))
+
+    # -- arrays -----------------------------------------------------------------------------------
+    indptr = np.zeros((A, S + 1), np.int64)
+    T_indices: list[np.ndarray] = []
+    T_probs: list[np.ndarray] = []
+    for a in range(A):
+        idx: list[int] = []
+        prb: list[float] = []
+        for s, r in enumerate(rows[a]):
+            if r:
+                for k in sorted(r):
+                    idx.append(k)
+                    prb.append(r[k])
+            indptr[a, s + 1] = len(idx)
+        T_indices.append(np.array(idx, np.int32))
+        T_probs.append(np.array(prb, np.float64))
+
+    domain: tuple = St.names if St.names else tuple(range(S))
+    model = Model(
+        name=name if name is not None else _stem(file),
+        var_names=("state",),
+        domains=(domain,),
+        values=np.arange(S, dtype=np.int32)[:, None],
+        actions=tuple(Ac.label(k) for k in range(A)),
+        observations=tuple(Ob.label(k) for k in range(Z)),
+        T_indptr=indptr,
+        T_indices=T_indices,
+        T_probs=T_probs,
+        O=O,
+        init=init,
+        meta={"format": "cassandra", "source": file, "discount": header.get("discount"),
+              "values": header.get("values"), "notes": notes},
+    )
+
+    def where(kind: str, a: int, s: int) -> Span | None:
+        if kind == "init":
+            return spans[init_span] if init_span >= 0 else None
+        src = (T_src if kind == "T" else O_src)[a, s]
+        # A row no entry touched: point at the action's declaration.
+        return spans[src] if src >= 0 else Ac.decl[a]
+
+    validate_model(model, where)
+    return model
+
+
+def _stem(file: str) -> str:
+    return Path(file).stem
+
+
+def load_cassandra(path: str | Path) -> Model:
+    """Read a ``.POMDP`` file; the model's name is the file's stem (``tiger.95`` for tiger.95.POMDP)."""
+    path = Path(path)
+    text = read_text(path, "model file")
+    return parse_cassandra(text, str(path), path.stem)

@@ -1,0 +1,1 @@
+"""The exact solver: optimal satisfaction probabilities by expectimax."""

@@ -1,0 +1,48 @@
+"""Search settings and the limits every planner checks before it allocates (SEMANTICS §8)."""
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+
+from sciltl.core.model import Model
+from sciltl.errors import SciltlError
+
+
+# The search tree grows by one node per simulation (SEMANTICS §8) and the engine doubles its
+# arrays when full, so a decision of ``sims`` simulations holds at most ``sims + 1`` nodes
+# (plus what ``reuse`` keeps) in arrays of up to twice that. Each node costs
+# ``33 + 21·|A|`` bytes of node arrays and 16 belief-pool entries of 12 bytes (the engine's
+# reservation; ~6 are used on the drone), so about 330 bytes on the 5-action drone.
+MAX_TREE_NODES = 1 << 24
+
+
+def tree_bytes_per_node(n_actions: int) -> int:
+    """Bytes the MCTS engine reserves per tree node (node arrays and belief pool)."""
+    return 33 + 21 * int(n_actions) + 16 * 12
+
+
+def check_limits(model: Model, settings: MCTSSettings) -> None:
+    """Refuse settings past the stated limits, with a ``SciltlError`` that names them."""
+    if settings.time_budget is None and settings.sims + 1 > MAX_TREE_NODES:
+        per = tree_bytes_per_node(model.n_actions)
+        raise SciltlError(f"--sims {settings.sims}: a decision's tree is limited to "
+                          f"{MAX_TREE_NODES:,} nodes (one per simulation; {per} bytes each "
+                          f"for this model, about {MAX_TREE_NODES * per / 2**30:.0f} GiB)")
+
+
+@dataclass
+class MCTSSettings:
+    """Search settings (SEMANTICS §8). ``time_budget`` (seconds per decision) replaces ``sims``
+    when set; runs are then no longer reproducible bit for bit."""
+
+
+    sims: int = 2000
+    depth: int = 20
+    c: float = 1.0
+    rollout: str = "uniform"        # 'uniform' | 'greedy'
+    reuse: bool = False
+    time_budget: float | None = None
+    greedy_eps: float = 0.25        # 'greedy' rollouts: chance of a uniform action instead
+
+
+    def as_dict(self) -> dict:
+        return asdict(self)

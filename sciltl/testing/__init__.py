@@ -1,0 +1,1 @@
+"""Reference evaluators the tests compare the fast paths against."""

@@ -1,0 +1,1 @@
+"""Outside oracles: the bridge to Storm."""

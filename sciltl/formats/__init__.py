@@ -3,10 +3,18 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from sciltl.errors import SciltlError
-from sciltl.core.model import Model
+from typing import Callable
 
-SUFFIXES = {".yaml": "yaml", ".yml": "yaml", ".pomdp": "cassandra"}
+from sciltl.core.model import Model
+from sciltl.errors import SciltlError
+from sciltl.formats.cassandra import load_cassandra
+from sciltl.formats.yaml_model import load_yaml
+
+# The one table of model file types: suffix (lower case) -> reader.
+READERS: dict[str, Callable[[Path], Model]] = {
+    ".yaml": load_yaml, ".yml": load_yaml, ".pomdp": load_cassandra,
+}
+SUFFIXES = tuple(READERS)
 
 
 def load_model(path: str | Path) -> Model:
@@ -15,8 +23,8 @@ def load_model(path: str | Path) -> Model:
     Raises SciltlError for a missing or unreadable file, an unknown suffix, or any problem in
     the file (with its location)."""
     p = Path(path)
-    kind = SUFFIXES.get(p.suffix.lower())
-    if kind is None:
+    reader = READERS.get(p.suffix.lower())
+    if reader is None:
         raise SciltlError(f"{p}: unknown model file type {p.suffix or '(no suffix)'!r}; "
                           "expected .yaml, .yml or .POMDP")
     if not p.exists():
@@ -24,13 +32,9 @@ def load_model(path: str | Path) -> Model:
     if p.is_dir():
         raise SciltlError(f"{p}: is a directory, not a model file")
     try:
-        if kind == "yaml":
-            from sciltl.formats.yaml_model import load_yaml
-            return load_yaml(p)
-        from sciltl.formats.cassandra import load_cassandra
-        return load_cassandra(p)
+        return reader(p)
     except OSError as e:
         raise SciltlError(f"{p}: cannot read model file: {e.strerror or e}") from None
 
 
-__all__ = ["load_model", "SUFFIXES"]
+__all__ = ["load_model", "READERS", "SUFFIXES"]

@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Install everything sciltl needs on Debian (MONA, Graphviz, a virtual environment with the
-# package and its test tools), then run the main job: the drone case study on a small default.
+# package and its test tools: pytest, hypothesis, ruff, mypy), then run the main job: the drone
+# case study on a small default.
 #   bash scripts/setup.sh            # install + run the case study (20 runs)
 #   bash scripts/setup.sh --no-run   # install only
 set -euo pipefail

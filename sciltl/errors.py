@@ -29,6 +29,7 @@ class Diagnostic:
     notes: list[str] = field(default_factory=list)
 
     def render(self, sources: "SourceMap | None" = None) -> str:
+        """The text the CLI prints: location, message, source line with a caret, notes."""
         if self.span is None or self.span.line == 0:
             head = f"sciltlc: {self.severity}: {self.message}"
             lines = [head]
@@ -37,7 +38,10 @@ class Diagnostic:
             text = sources.line(self.span.file, self.span.line) if sources else None
             if text is not None:
                 lines.append("    " + text.rstrip("\n").expandtabs(1))
-                width = (self.span.end_col - self.span.col) if self.span.end_line == self.span.line else len(text.rstrip()) - self.span.col + 1
+                if self.span.end_line == self.span.line:
+                    width = self.span.end_col - self.span.col
+                else:   # only the span's first line is shown: underline to its end
+                    width = len(text.rstrip()) - self.span.col + 1
                 lines.append("    " + " " * (self.span.col - 1) + "^" + "~" * max(0, width - 1))
         lines.extend(f"note: {n}" for n in self.notes)
         return "\n".join(lines)
@@ -50,9 +54,11 @@ class SourceMap:
         self._texts: dict[str, list[str]] = {}
 
     def add(self, file: str, text: str) -> None:
+        """Remember ``text`` as the contents of ``file``."""
         self._texts[file] = text.splitlines()
 
     def line(self, file: str, line: int) -> str | None:
+        """Line ``line`` (1-based) of ``file``, or None if the file or line is unknown."""
         lines = self._texts.get(file)
         if lines is None or not 1 <= line <= len(lines):
             return None
@@ -71,6 +77,7 @@ class SciltlError(Exception):
         super().__init__("; ".join(d.message for d in self.diagnostics))
 
     def render(self, sources: SourceMap | None = None) -> str:
+        """All diagnostics rendered, one after another."""
         return "\n".join(d.render(sources) for d in self.diagnostics)
 
 
@@ -81,12 +88,15 @@ class DiagnosticBag:
         self.items: list[Diagnostic] = []
 
     def error(self, message: str, span: Span | None = None, *notes: str) -> None:
+        """Record one error, with optional notes."""
         self.items.append(Diagnostic(message, span, notes=list(notes)))
 
     def extend(self, err: SciltlError) -> None:
+        """Record every diagnostic of ``err``."""
         self.items.extend(err.diagnostics)
 
     def raise_if_any(self) -> None:
+        """Raise one SciltlError carrying everything recorded, if anything was."""
         if self.items:
             raise SciltlError(list(self.items))
 

@@ -16,6 +16,8 @@ ROW_TOL = 1e-9
 
 @dataclass
 class Model:
+    """A finite POMDP: factored states, CSR transitions per action, dense observations."""
+
     name: str
     var_names: tuple[str, ...]
     domains: tuple[tuple[Any, ...], ...]     # per variable: its values (ints or names)
@@ -35,14 +37,17 @@ class Model:
 
     @property
     def n_states(self) -> int:
+        """Number of states, S."""
         return int(self.values.shape[0])
 
     @property
     def n_actions(self) -> int:
+        """Number of actions, A."""
         return len(self.actions)
 
     @property
     def n_obs(self) -> int:
+        """Number of observations, Z."""
         return len(self.observations)
 
     def state_name(self, s: int) -> str:

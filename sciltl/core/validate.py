@@ -40,7 +40,8 @@ def _fmt(x: float) -> str:
 def _check_shapes(m: Model) -> None:
     """Array shapes are the producer's contract, not the user's: a mismatch is a bug."""
     S, A, Z = m.n_states, m.n_actions, m.n_obs
-    if m.values.ndim != 2 or m.values.shape[1] != len(m.var_names) or len(m.domains) != len(m.var_names):
+    if (m.values.ndim != 2 or m.values.shape[1] != len(m.var_names)
+            or len(m.domains) != len(m.var_names)):
         raise ValueError("Model.values must be (S, V) with one domain per variable")
     if m.T_indptr.shape != (A, S + 1):
         raise ValueError(f"Model.T_indptr has shape {m.T_indptr.shape}, expected {(A, S + 1)}")
@@ -66,6 +67,8 @@ def _check_shapes(m: Model) -> None:
 
 
 class _Collector:
+    """Diagnostics by kind, keeping the first ``MAX_PER_KIND`` of each and counting the rest."""
+
     def __init__(self) -> None:
         self.items: list[Diagnostic] = []
         self._counts: dict[str, int] = {}
@@ -79,8 +82,10 @@ class _Collector:
     def finish(self) -> None:
         for kind, k in self._counts.items():
             if k > MAX_PER_KIND:
-                what = {"T": "transition rows", "O": "observation rows", "init": "initial entries"}[kind]
-                self.items.append(Diagnostic(f"... and {k - MAX_PER_KIND} more {what} with problems"))
+                what = {"T": "transition rows", "O": "observation rows",
+                        "init": "initial entries"}[kind]
+                self.items.append(
+                    Diagnostic(f"... and {k - MAX_PER_KIND} more {what} with problems"))
         if self.items:
             raise SciltlError(self.items)
 
@@ -142,8 +147,9 @@ def validate_model(model: Model, spans: SpanLookup | None = None) -> None:
     O = m.O
     badO = ~np.isfinite(O) | (O < 0)
     for a, s, o in np.argwhere(badO).tolist():
-        out.add("O", f"observation probability O({m.actions[a]}, {sname(s)}, {m.observations[o]}) = "
-                     f"{_fmt(float(O[a, s, o]))} is not a probability", _lookup(spans, "O", a, s))
+        out.add("O", f"observation probability O({m.actions[a]}, {sname(s)}, "
+                     f"{m.observations[o]}) = {_fmt(float(O[a, s, o]))} is not a probability",
+                _lookup(spans, "O", a, s))
     osums = np.where(badO, 0.0, O).sum(axis=2)
     rowbad = badO.any(axis=2)
     for a, s in np.argwhere((np.abs(osums - 1.0) > ROW_TOL) & ~rowbad).tolist():
@@ -160,6 +166,7 @@ def validate_model(model: Model, spans: SpanLookup | None = None) -> None:
     if not badI.any():
         tot = float(b.sum())
         if abs(tot - 1.0) > ROW_TOL:
-            out.add("init", f"initial distribution sums to {_fmt(tot)}, not 1 (tolerance {ROW_TOL:g})",
+            out.add("init", f"initial distribution sums to {_fmt(tot)}, "
+                            f"not 1 (tolerance {ROW_TOL:g})",
                     _lookup(spans, "init", -1, -1))
     out.finish()

@@ -5,7 +5,8 @@ comment, and ``:`` is a token of its own (``T:listen``, ``*:``). So the reader t
 file, remembering each token's line and column, and parses the token stream:
 
     preamble   discount: x | values: reward|cost | states: N|names | actions: .. | observations: ..
-    start      start: vector | start: <state> | start: uniform | start include: s.. | start exclude: s..
+    start      start: vector | start: <state> | start: uniform
+               start include: s.. | start exclude: s..
     entries    T: a : s : s' p | T: a : s row|uniform|reset | T: a matrix|uniform|identity
                O: a : s' : o p | O: a : s' row|uniform     | O: a matrix|uniform
                R: a : s : s' : o v | R: a : s : s' row     | R: a : s matrix
@@ -112,7 +113,8 @@ class _Parser:
         if tok in _HEADER or tok in _ENTRY:
             return self.peek(1) == ":"
         if tok == "start":
-            return self.peek(1) == ":" or (self.peek(1) in ("include", "exclude") and self.peek(2) == ":")
+            return self.peek(1) == ":" or (self.peek(1) in ("include", "exclude")
+                                           and self.peek(2) == ":")
         return False
 
     def number(self, what: str) -> float:
@@ -142,10 +144,14 @@ class _Parser:
 
     # -- header -------------------------------------------------------------------------------
     def names(self, kind: str) -> tuple[tuple[str, ...] | None, int, list[Span]]:
-        """``N`` or a list of names; returns (names or None for a count, count, declaration spans)."""
+        """``N`` or a list of names.
+
+        Returns (the names, or None for a count; the count; the declaration spans).
+        """
         i0 = self.i
         tok = self.peek()
-        if tok is not None and _INT.match(tok) and (self.i + 1 >= self.n or self._keyword_at(self.i + 1)):
+        if (tok is not None and _INT.match(tok)
+                and (self.i + 1 >= self.n or self._keyword_at(self.i + 1))):
             n = int(tok)
             if n < 1:
                 raise self.err(f"a model needs at least one {kind[:-1]}, the header says {n}")
@@ -157,10 +163,11 @@ class _Parser:
         while self.i < self.n and not self.at_keyword():
             tok = self.t[self.i]
             if tok in _RESERVED:
-                raise self.err(f"{tok!r} starts a header line or an entry and cannot be a name here; "
-                               f"expected ':' after it")
+                raise self.err(f"{tok!r} starts a header line or an entry and cannot be a name "
+                               f"here; expected ':' after it")
             if not _NAME.match(tok):
-                raise self.err(f"expected a name in the list of {kind} (names start with a letter), found {tok!r}")
+                raise self.err(f"expected a name in the list of {kind} "
+                               f"(names start with a letter), found {tok!r}")
             if tok in seen:
                 raise self.err(f"{kind[:-1]} {tok!r} is declared twice")
             seen[tok] = len(out)
@@ -168,7 +175,8 @@ class _Parser:
             spans.append(self.span(self.i))
             self.i += 1
         if not out:
-            raise self.err(f"expected a count or a list of names after '{kind}:', found {self.what()}", i0)
+            raise self.err(f"expected a count or a list of names after '{kind}:', "
+                           f"found {self.what()}", i0)
         return tuple(out), len(out), spans
 
     def _keyword_at(self, i: int) -> bool:
@@ -204,15 +212,15 @@ def _ref(p: _Parser, space: _Space, allow_star: bool = True) -> _Sel:
                         f"{space.kind}s (numbered from 0)")
         p.i += 1
         return _Sel(k)
-    k = space.index.get(tok)
-    if k is None:
+    named = space.index.get(tok)
+    if named is None:
         hint = difflib.get_close_matches(tok, space.index, n=1)
         extra = f"; did you mean {hint[0]!r}?" if hint else ""
         if not space.names:
             extra = f"; the header gives only a count ({space.n}), so use 0..{space.n - 1}"
         raise p.err(f"unknown {space.kind} {tok!r}{extra}")
     p.i += 1
-    return _Sel(k)
+    return _Sel(named)
 
 
 def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) -> Model:
@@ -489,7 +497,10 @@ def _stem(file: str) -> str:
 
 
 def load_cassandra(path: str | Path) -> Model:
-    """Read a ``.POMDP`` file; the model's name is the file's stem (``tiger.95`` for tiger.95.POMDP)."""
+    """Read a ``.POMDP`` file.
+
+    The model's name is the file's stem (``tiger.95`` for tiger.95.POMDP).
+    """
     path = Path(path)
     text = read_text(path, "model file")
     return parse_cassandra(text, str(path), path.stem)

@@ -19,7 +19,7 @@ import warnings
 from collections.abc import Callable
 from fractions import Fraction
 from pathlib import Path
-from typing import IO, Any
+from typing import IO, Any, TypeGuard
 
 import numpy as np
 import yaml
@@ -117,7 +117,8 @@ def _locate(root: yaml.Node | None, path: Path_, file: str) -> Span | None:
                 break
             pair = found[-1]
             node = pair[1]
-        elif isinstance(node, yaml.SequenceNode) and isinstance(step, int) and 0 <= step < len(node.value):
+        elif (isinstance(node, yaml.SequenceNode) and isinstance(step, int)
+              and 0 <= step < len(node.value)):
             pair = None
             node = node.value[step]
         else:
@@ -164,7 +165,7 @@ def _mark_span(file: str, err: yaml.YAMLError) -> Span:
 
 
 # -- values -------------------------------------------------------------------------------------
-def _is_int(x: Any) -> bool:
+def _is_int(x: Any) -> TypeGuard[int]:
     return isinstance(x, int) and not isinstance(x, bool)
 
 
@@ -220,7 +221,8 @@ class _States:
 
     def _tuples(self) -> dict[tuple, int]:
         if self._by_values is None:
-            cols = [np.asarray(d, dtype=object)[self.values[:, v]] for v, d in enumerate(self.domains)]
+            cols = [np.asarray(d, dtype=object)[self.values[:, v]]
+                    for v, d in enumerate(self.domains)]
             self._by_values = {t: s for s, t in enumerate(zip(*cols))}
         return self._by_values
 
@@ -232,7 +234,9 @@ class _States:
     def resolve(self, ref: Any) -> int | str:
         """The index of the state, or a message saying why ``ref`` names none."""
         if _is_int(ref):
-            return ref if 0 <= ref < self.S else f"state index {ref} is out of range (0..{self.S - 1})"
+            if 0 <= ref < self.S:
+                return ref
+            return f"state index {ref} is out of range (0..{self.S - 1})"
         if isinstance(ref, list):
             if len(ref) != len(self.var_names):
                 return f"a state as a list needs {len(self.var_names)} values, found {len(ref)}"
@@ -261,12 +265,13 @@ def _variables(ctx: _Ctx, data: Any) -> tuple[tuple[str, ...], tuple[tuple, ...]
     elif isinstance(data, list):
         for i, x in enumerate(data):
             if not isinstance(x, dict) or set(x) != {"name", "domain"}:
-                ctx.add("each variable in a list must be a mapping {name: ..., domain: ...}", ("variables", i))
+                ctx.add("each variable in a list must be a mapping {name: ..., domain: ...}",
+                        ("variables", i))
                 continue
             items.append((x["name"], x["domain"], ("variables", i, "domain")))
     else:
-        ctx.fatal(f"'variables' must be a mapping from variable names to domains, found {_desc(data)}",
-                  ("variables",))
+        ctx.fatal(f"'variables' must be a mapping from variable names to domains, "
+                  f"found {_desc(data)}", ("variables",))
     if not items:
         ctx.fatal("'variables' declares no variable", ("variables",))
     names: list[str] = []
@@ -286,7 +291,8 @@ def _variables(ctx: _Ctx, data: Any) -> tuple[tuple[str, ...], tuple[tuple, ...]
         elif isinstance(dom, list) and dom:
             bad = [i for i, x in enumerate(dom) if not (_is_int(x) or (isinstance(x, str) and x))]
             if bad:
-                ctx.add(f"domain values must be names or integers, found {_desc(dom[bad[0]])}", path + (bad[0],))
+                ctx.add(f"domain values must be names or integers, found {_desc(dom[bad[0]])}",
+                        path + (bad[0],))
                 continue
             if len(set(dom)) != len(dom):
                 dup = next(i for i, x in enumerate(dom) if x in dom[:i])
@@ -294,7 +300,8 @@ def _variables(ctx: _Ctx, data: Any) -> tuple[tuple[str, ...], tuple[tuple, ...]
                 continue
             dvals = tuple(dom)
         else:
-            ctx.add(f"a domain is {{min: .., max: ..}} or a non-empty list of values, found {_desc(dom)}", path)
+            ctx.add(f"a domain is {{min: .., max: ..}} or a non-empty list of values, "
+                    f"found {_desc(dom)}", path)
             continue
         names.append(name)
         domains.append(dvals)
@@ -302,20 +309,23 @@ def _variables(ctx: _Ctx, data: Any) -> tuple[tuple[str, ...], tuple[tuple, ...]
     return tuple(names), tuple(domains)
 
 
-def _state_values(ctx: _Ctx, data: Any, var_names: tuple[str, ...], domains: tuple[tuple, ...]) -> np.ndarray:
+def _state_values(ctx: _Ctx, data: Any, var_names: tuple[str, ...],
+                  domains: tuple[tuple, ...]) -> np.ndarray:
     V = len(var_names)
     if data == "product":
         grids = np.indices([len(d) for d in domains]).reshape(V, -1).T
         return np.ascontiguousarray(grids, dtype=np.int32)
     if not isinstance(data, list) or not data:
-        ctx.fatal(f"'states' must be 'product' or a non-empty list of states, found {_desc(data)}", ("states",))
+        ctx.fatal(f"'states' must be 'product' or a non-empty list of states, "
+                  f"found {_desc(data)}", ("states",))
     lookup = [{x: k for k, x in enumerate(d)} for d in domains]
     values = np.empty((len(data), V), np.int32)
     seen: dict[tuple, int] = {}
     for s, x in enumerate(data):
         if isinstance(x, dict):
             if set(x) != set(var_names):
-                ctx.add(f"state {s} must give exactly the variables {list(var_names)}", ("states", s))
+                ctx.add(f"state {s} must give exactly the variables {list(var_names)}",
+                        ("states", s))
                 continue
             vals = [x[v] for v in var_names]
         elif isinstance(x, list):
@@ -323,7 +333,8 @@ def _state_values(ctx: _Ctx, data: Any, var_names: tuple[str, ...], domains: tup
         elif V == 1:
             vals = [x]
         else:
-            ctx.add(f"state {s} must be a list of {V} values (one per variable), found {_desc(x)}", ("states", s))
+            ctx.add(f"state {s} must be a list of {V} values (one per variable), "
+                    f"found {_desc(x)}", ("states", s))
             continue
         if len(vals) != V:
             ctx.add(f"state {s} has {len(vals)} values, the model has {V} variables", ("states", s))
@@ -332,8 +343,11 @@ def _state_values(ctx: _Ctx, data: Any, var_names: tuple[str, ...], domains: tup
         for v, val in enumerate(vals):
             k = lookup[v].get(val) if (_is_int(val) or isinstance(val, str)) else None
             if k is None:
+                # A bare value (one variable) is the state's own node; else point inside it.
+                step: Path_ = ((var_names[v],) if isinstance(x, dict)
+                               else (v,) if isinstance(x, list) else ())
                 ctx.add(f"{_desc(val)} is not in the domain of variable {var_names[v]}",
-                        ("states", s) + ((var_names[v],) if isinstance(x, dict) else (v,) if isinstance(x, list) else ()))
+                        ("states", s) + step)
                 break
             row.append(k)
         else:
@@ -459,8 +473,9 @@ def _content_lines(text: str) -> list[int]:
     return [ln for ln, line in enumerate(text.split("\n")) if line.strip()]
 
 
-def _entries(ctx: _Ctx, blocks: list[tuple[int, Path_, Any]], acts: _Actions, fields: tuple[str, ...],
-             resolvers: list[Callable[[Any], int | str]], limits: list[int]) -> tuple[np.ndarray, ...]:
+def _entries(ctx: _Ctx, blocks: list[tuple[int, Path_, Any]], acts: _Actions,
+             fields: tuple[str, ...], resolvers: list[Callable[[Any], int | str]],
+             limits: list[int]) -> tuple[np.ndarray, ...]:
     """Flatten blocks into arrays: action (-1 = ``*``), one column per field, probability, block,
     and the entry's position in its block (list index, or line of a packed table)."""
     k = len(fields)
@@ -469,10 +484,12 @@ def _entries(ctx: _Ctx, blocks: list[tuple[int, Path_, Any]], acts: _Actions, fi
         if isinstance(entries, str):
             cols_b, prob_b, lines_b = _packed(ctx, entries, path, fields, limits)
             n_b = prob_b.size
-            parts.append((np.full(n_b, a_block, np.int64), cols_b, prob_b, np.full(n_b, b, np.int64), lines_b))
+            parts.append((np.full(n_b, a_block, np.int64), cols_b, prob_b,
+                          np.full(n_b, b, np.int64), lines_b))
             continue
         inline = a_block == -2
         names = (("action",) if inline else ()) + fields + ("prob",)
+        positions = tuple(range(len(names)))
         n_b = len(entries)
         act = np.empty(n_b, np.int64)
         cols = np.empty((k, n_b), np.int64)
@@ -482,12 +499,13 @@ def _entries(ctx: _Ctx, blocks: list[tuple[int, Path_, Any]], acts: _Actions, fi
         for i, e in enumerate(entries):
             if isinstance(e, dict):
                 if set(e) != set(names):
-                    ctx.add(f"an entry here is {{{', '.join(names)}}}, found keys {list(e)}", path + (i,))
+                    ctx.add(f"an entry here is {{{', '.join(names)}}}, found keys {list(e)}",
+                            path + (i,))
                     continue
                 e = [e[f] for f in names]
-                sub: Callable[[int], Path_] = lambda q, i=i: path + (i, names[q])
+                steps: tuple = names        # field q of a mapping entry is under its key
             elif isinstance(e, list) and len(e) == len(names):
-                sub = lambda q, i=i: path + (i, q)
+                steps = positions           # ... of a list entry, at its position
             else:
                 ctx.add(f"an entry here is [{', '.join(names)}], found {_desc(e)}"
                         + (f" of length {len(e)}" if isinstance(e, list) else ""), path + (i,))
@@ -496,7 +514,7 @@ def _entries(ctx: _Ctx, blocks: list[tuple[int, Path_, Any]], acts: _Actions, fi
             if inline:
                 a = acts.resolve(e[0])
                 if isinstance(a, str):
-                    ctx.add(a, sub(0))
+                    ctx.add(a, path + (i, steps[0]))
                     continue
                 off = 1
             else:
@@ -505,7 +523,7 @@ def _entries(ctx: _Ctx, blocks: list[tuple[int, Path_, Any]], acts: _Actions, fi
             for q in range(k):
                 r = resolvers[q](e[off + q])
                 if isinstance(r, str):
-                    ctx.add(r, sub(off + q))
+                    ctx.add(r, path + (i, steps[off + q]))
                     ok = False
                     break
                 cols[q, j] = r
@@ -513,15 +531,15 @@ def _entries(ctx: _Ctx, blocks: list[tuple[int, Path_, Any]], acts: _Actions, fi
                 continue
             p = _prob(e[-1])
             if p is None:
-                ctx.add(f"expected a probability, found {_desc(e[-1])}", sub(len(names) - 1))
+                ctx.add(f"expected a probability, found {_desc(e[-1])}", path + (i, steps[-1]))
                 continue
             act[j], prob[j], pos[j] = a, p, i
             j += 1
         parts.append((act[:j], cols[:, :j], prob[:j], np.full(j, b, np.int64), pos[:j]))
     ctx.check()
     if not parts:
-        return (np.empty(0, np.int64), np.empty((k, 0), np.int64), np.empty(0), np.empty(0, np.int64),
-                np.empty(0, np.int64))
+        return (np.empty(0, np.int64), np.empty((k, 0), np.int64), np.empty(0),
+                np.empty(0, np.int64), np.empty(0, np.int64))
     return (np.concatenate([q[0] for q in parts]), np.concatenate([q[1] for q in parts], axis=1),
             np.concatenate([q[2] for q in parts]), np.concatenate([q[3] for q in parts]),
             np.concatenate([q[4] for q in parts]))
@@ -579,11 +597,13 @@ def _parse(text: str, file: str, default_name: str) -> Model:
 
 def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) -> Model:
     if not isinstance(data, dict):
-        ctx.fatal(f"a model file is a mapping with keys {', '.join(TOP_KEYS)}; found {_desc(data)}", ())
+        ctx.fatal(f"a model file is a mapping with keys {', '.join(TOP_KEYS)}; "
+                  f"found {_desc(data)}", ())
     for k in data:
         if k not in TOP_KEYS:
             hint = difflib.get_close_matches(str(k), TOP_KEYS, n=1)
-            ctx.add(f"unknown key {k!r}" + (f"; did you mean {hint[0]!r}?" if hint else ""), (k, _KEY))
+            ctx.add(f"unknown key {k!r}" + (f"; did you mean {hint[0]!r}?" if hint else ""),
+                    (k, _KEY))
     for k in ("states", "actions", "observations", "initial", "transitions", "observation"):
         if k not in data:
             ctx.add(f"the model has no '{k}'", ())
@@ -600,7 +620,8 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
     else:
         # No variables: the states are a list of names, one variable called `state`.
         st = data["states"]
-        if not isinstance(st, list) or not st or any(not (_is_int(x) or isinstance(x, str)) for x in st):
+        if (not isinstance(st, list) or not st
+                or any(not (_is_int(x) or isinstance(x, str)) for x in st)):
             ctx.fatal("without 'variables', 'states' must be a list of state names", ("states",))
         var_names, domains = ("state",), (tuple(st),)
         if len(set(st)) != len(st):
@@ -625,13 +646,15 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
     available: np.ndarray | None = None
     if "unavailable" in data:
         available = np.ones((A, S), bool)
-        ublocks = _blocks(ctx, data["unavailable"], "unavailable", acts, ("state",), packable=False)
+        ublocks = _blocks(ctx, data["unavailable"], "unavailable", acts, ("state",),
+                          packable=False)
         # Per-action blocks here are plain lists of states, not [state, prob] pairs.
         for a_block, path, entries in ublocks:
             for i, e in enumerate(entries):
                 if a_block == -2:
                     if not isinstance(e, list) or len(e) != 2:
-                        ctx.add(f"an entry of 'unavailable' is [action, state], found {_desc(e)}", path + (i,))
+                        ctx.add(f"an entry of 'unavailable' is [action, state], "
+                                f"found {_desc(e)}", path + (i,))
                         continue
                     a = acts.resolve(e[0])
                     if isinstance(a, str):
@@ -655,20 +678,26 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
     elif isinstance(idata, str):
         cols_i, prob_i, lines_i = _packed(ctx, idata, ("initial",), ("state",), [S])
         st_i = cols_i[0]
-        for e in _duplicates(np.zeros_like(st_i), st_i, np.zeros_like(st_i), 1)[:MAX_ERRORS].tolist():
-            ctx.add(f"state {states_name(var_names, domains, values, int(st_i[e]))} appears twice in "
-                    "'initial'", ("initial", _Line(int(lines_i[e]))))
+        dups = _duplicates(np.zeros_like(st_i), st_i, np.zeros_like(st_i), 1)
+        for e in dups[:MAX_ERRORS].tolist():
+            ctx.add(f"state {states_name(var_names, domains, values, int(st_i[e]))} appears "
+                    "twice in 'initial'", ("initial", _Line(int(lines_i[e]))))
         ctx.check()
         init[st_i] = prob_i
-        init_path = {s: ("initial", _Line(int(ln))) for s, ln in zip(st_i.tolist(), lines_i.tolist())}
+        init_path = {s: ("initial", _Line(int(ln)))
+                     for s, ln in zip(st_i.tolist(), lines_i.tolist())}
     else:
+        # (state ref, probability, entry path, probability path, state ref path)
+        pairs: list[tuple[Any, Any, Path_, Path_, Path_]]
         if isinstance(idata, dict):
-            pairs = [(k, v, ("initial", k), ("initial", k), ("initial", k, _KEY)) for k, v in idata.items()]
+            pairs = [(k, v, ("initial", k), ("initial", k), ("initial", k, _KEY))
+                     for k, v in idata.items()]
         elif isinstance(idata, list):
             pairs = []
             for i, e in enumerate(idata):
                 if not isinstance(e, list) or len(e) != 2:
-                    ctx.add(f"an entry of 'initial' is [state, probability], found {_desc(e)}", ("initial", i))
+                    ctx.add(f"an entry of 'initial' is [state, probability], found {_desc(e)}",
+                            ("initial", i))
                     continue
                 pairs.append((e[0], e[1], ("initial", i), ("initial", i, 1), ("initial", i, 0)))
         else:
@@ -685,7 +714,8 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
                 ctx.add(f"expected a probability, found {_desc(pv)}", ppath)
                 continue
             if s in init_path:
-                ctx.add(f"state {states_name(var_names, domains, values, s)} appears twice in 'initial'", rpath)
+                ctx.add(f"state {states_name(var_names, domains, values, s)} appears twice "
+                        "in 'initial'", rpath)
                 continue
             init[s] = p
             init_path[s] = epath
@@ -703,7 +733,8 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
     for e in _duplicates(t_act, t_from, t_to, S)[:MAX_ERRORS].tolist():
         ctx.add(f"transition ({_act_label(actions, int(t_act[e]))}, "
                 f"{states_name(var_names, domains, values, int(t_from[e]))} -> "
-                f"{states_name(var_names, domains, values, int(t_to[e]))}) is given twice", t_path(e))
+                f"{states_name(var_names, domains, values, int(t_to[e]))}) is given twice",
+                t_path(e))
     ctx.check()
 
     indptr = np.zeros((A, S + 1), np.int64)
@@ -714,8 +745,8 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
             blocked = ~available[a, t_from[sel]]
             for e in sel[blocked & (t_act[sel] == a)][:MAX_ERRORS].tolist():
                 ctx.add(f"a transition is given for action {actions[a]} in state "
-                        f"{states_name(var_names, domains, values, int(t_from[e]))}, where 'unavailable' "
-                        "says it cannot be taken", t_path(e))
+                        f"{states_name(var_names, domains, values, int(t_from[e]))}, "
+                        "where 'unavailable' says it cannot be taken", t_path(e))
             sel = sel[~blocked]
         # Stable: within a row, entries keep the order of the file (so write/load round-trips).
         sel = sel[np.argsort(t_from[sel], kind="stable")]
@@ -735,8 +766,8 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
 
     for e in _duplicates(o_act, o_state, o_obs, Z)[:MAX_ERRORS].tolist():
         ctx.add(f"observation ({_act_label(actions, int(o_act[e]))}, "
-                f"{states_name(var_names, domains, values, int(o_state[e]))}, {observations[int(o_obs[e])]}) "
-                "is given twice", o_path(e))
+                f"{states_name(var_names, domains, values, int(o_state[e]))}, "
+                f"{observations[int(o_obs[e])]}) is given twice", o_path(e))
     ctx.check()
     O = np.zeros((A, S, Z))
     for a, sel in enumerate(_row_selection(o_act, o_state, A, S)):
@@ -751,7 +782,9 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
             hit = np.flatnonzero(((t_act == a) | (t_act == -1)) & (t_from == s))
             if hit.size:
                 return t_path(int(hit[-1]))
-            return ("transitions", actions[a]) if isinstance(data["transitions"], dict) else ("transitions",)
+            if isinstance(data["transitions"], dict):
+                return ("transitions", actions[a])
+            return ("transitions",)
         hit = np.flatnonzero(((o_act == a) | (o_act == -1)) & (o_state == s))
         if hit.size:
             return o_path(int(hit[-1]))
@@ -766,7 +799,8 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
     return model
 
 
-def states_name(var_names: tuple[str, ...], domains: tuple[tuple, ...], values: np.ndarray, s: int) -> str:
+def states_name(var_names: tuple[str, ...], domains: tuple[tuple, ...], values: np.ndarray,
+                s: int) -> str:
     """The compact name of state ``s`` as references write it: ``tiger-left`` or ``0,1,3,2``."""
     vals = [domains[v][values[s, v]] for v in range(len(var_names))]
     return str(vals[0]) if len(vals) == 1 else ",".join(map(str, vals))
@@ -838,7 +872,8 @@ def write_yaml(model: Model, out: str | Path | IO[str], packed: bool | None = No
     w(f"name: {_flow(m.name)}\n")
     w("variables:\n")
     for v, (vn, dom) in enumerate(zip(m.var_names, m.domains)):
-        if dom and all(_is_int(x) for x in dom) and tuple(dom) == tuple(range(dom[0], dom[0] + len(dom))):
+        if (dom and all(_is_int(x) for x in dom)
+                and tuple(dom) == tuple(range(dom[0], dom[0] + len(dom)))):
             w(f"  {_flow(vn)}: {{min: {dom[0]}, max: {dom[-1]}}}\n")
         else:
             w(f"  {_flow(vn)}: {_flow(list(dom))}\n")
@@ -873,10 +908,13 @@ def write_yaml(model: Model, out: str | Path | IO[str], packed: bool | None = No
         w("".join(fmt.format(s, t, _float(p))
                   for s, t, p in zip(rows, m.T_indices[a].tolist(), m.T_probs[a].tolist())))
     w("observation:\n")
-    same = A > 1 and "*" not in m.actions and all(np.array_equal(m.O[0], m.O[a]) for a in range(1, A))
-    for a in ([None] if same else range(A)):
-        Oa = m.O[0 if a is None else a]
-        w(f"  {_flow('*' if a is None else m.actions[a])}:")
+    same = (A > 1 and "*" not in m.actions
+            and all(np.array_equal(m.O[0], m.O[a]) for a in range(1, A)))
+    # Every action observing alike is written once, as '*' (None here).
+    o_acts: list[int | None] = [None] if same else list(range(A))
+    for oa in o_acts:
+        Oa = m.O[0 if oa is None else oa]
+        w(f"  {_flow('*' if oa is None else m.actions[oa])}:")
         ss, oo = np.nonzero(Oa)
         if not ss.size:
             w(" []\n")
@@ -901,7 +939,8 @@ def write_yaml(model: Model, out: str | Path | IO[str], packed: bool | None = No
                 w(f"  {_flow(m.actions[a])}: [{', '.join(map(str, ss.tolist()))}]\n")
     meta = {k: v for k, v in m.meta.items() if k != "source"}
     if meta:
-        w("meta: " + yaml.dump(_plain(meta), Dumper=_Dumper, default_flow_style=True, width=1 << 30))
+        w("meta: " + yaml.dump(_plain(meta), Dumper=_Dumper, default_flow_style=True,
+                               width=1 << 30))
 
 
 def dump_yaml(model: Model) -> str:

@@ -21,6 +21,7 @@ DATA = Path(__file__).parent / "data"
 
 
 def dense_T(m: Model, a: int) -> np.ndarray:
+    """Action ``a``'s transition matrix as a dense (S, S) array."""
     T = np.zeros((m.n_states, m.n_states))
     for s in range(m.n_states):
         lo, hi = m.T_indptr[a, s], m.T_indptr[a, s + 1]
@@ -29,12 +30,14 @@ def dense_T(m: Model, a: int) -> np.ndarray:
 
 
 def error_of(fn, *args) -> SciltlError:
+    """The SciltlError that ``fn(*args)`` must raise."""
     with pytest.raises(SciltlError) as ei:
         fn(*args)
     return ei.value
 
 
 def where(err: SciltlError, k: int = 0) -> tuple[int, int]:
+    """(line, column) of the ``k``-th diagnostic."""
     sp = err.diagnostics[k].span
     return sp.line, sp.col
 
@@ -43,14 +46,17 @@ def where(err: SciltlError, k: int = 0) -> tuple[int, int]:
 def _material() -> Path:
     root = os.environ.get("SCILTL_MATERIAL")
     if not root:
-        pytest.skip("SCILTL_MATERIAL is not set (point it at shared/material to test the .POMDP corpus)")
+        pytest.skip("SCILTL_MATERIAL is not set "
+                    "(point it at shared/material to test the .POMDP corpus)")
     return Path(root) / "pomdp"
 
 
 def _sources_table() -> list[tuple[str, int, int, int]]:
     rows = []
     for line in (_material() / "SOURCES.md").read_text().splitlines():
-        m = re.match(r"\|\s*(\S+\.POMDP)\s*\|\s*\d+\s*\|\s*\w+\s*\|\s*(\d+)\s*\|\s*(\d+)\s*\|\s*(\d+)\s*\|", line)
+        # A row of SOURCES.md: | file | bytes | blob sha1 | S | A | Z | ...
+        m = re.match(r"\|\s*(\S+\.POMDP)\s*\|\s*\d+\s*\|\s*\w+\s*"
+                     r"\|\s*(\d+)\s*\|\s*(\d+)\s*\|\s*(\d+)\s*\|", line)
         if m:
             rows.append((m.group(1), int(m.group(2)), int(m.group(3)), int(m.group(4))))
     return rows
@@ -94,7 +100,8 @@ def test_material_details():
     concert = load_model(mat / "concert.POMDP")
     assert concert.domains[0] == ("interested", "bored")
     bridge = load_model(mat / "bridge-repair.POMDP")  # names over lines, comments between
-    assert bridge.actions[3] == "clean-paint-and-no-inspect" and bridge.observations == tuple("01234")
+    assert bridge.actions[3] == "clean-paint-and-no-inspect"
+    assert bridge.observations == tuple("01234")
     d1 = load_model(mat / "1d.POMDP")                 # rows of 0.333333: rescaled, noted
     assert any("rescaled" in n for n in d1.meta["notes"])
     np.testing.assert_allclose(dense_T(d1, 0).sum(axis=1), 1.0, atol=1e-12)
@@ -110,7 +117,8 @@ def test_material_details():
 def test_features_file():
     m = load_model(DATA / "features.POMDP")
     assert m.domains == (("s0", "s1", "s2"),) and m.actions == ("a", "b", "c", "d")
-    assert m.observations == ("0", "1", "2") and m.meta["discount"] == 0.9 and m.meta["values"] == "reward"
+    assert m.observations == ("0", "1", "2")
+    assert m.meta["discount"] == 0.9 and m.meta["values"] == "reward"
     np.testing.assert_array_equal(m.init, [0.5, 0.0, 0.5])
     np.testing.assert_array_equal(dense_T(m, 0), np.eye(3))
     np.testing.assert_array_equal(dense_T(m, 1), [[0.2, 0.8, 0], [0, 0, 1], [0.5, 0, 0.5]])
@@ -136,7 +144,8 @@ def test_start_forms():
     np.testing.assert_array_equal(load_model(DATA / "start_exclude.POMDP").init, [0, 0.5, 0.5, 0])
     base = "states: x y\nactions: go\nobservations: o\n{}\nT: go identity\nO: go uniform\n"
     np.testing.assert_array_equal(parse_cassandra(base.format("start: uniform")).init, [0.5, 0.5])
-    np.testing.assert_array_equal(parse_cassandra(base.format("start:\n 0.25\n 0.75")).init, [0.25, 0.75])
+    np.testing.assert_array_equal(parse_cassandra(base.format("start:\n 0.25\n 0.75")).init,
+                                  [0.25, 0.75])
     m = parse_cassandra(base.format("start: 0.5 0.500001"))
     assert m.init.sum() == pytest.approx(1.0, abs=1e-15) and "start vector" in m.meta["notes"][0]
     err = error_of(parse_cassandra, base.format("start: 0.5 0.51"), "s.POMDP")
@@ -159,9 +168,11 @@ def test_reset_row():
 
 def test_large_file_is_fast():
     S = 400
-    lines = [f"states: {S}", "actions: a b", "observations: 2", "T: * : * : * 0.0", "O: * : * : 0 1.0"]
+    lines = [f"states: {S}", "actions: a b", "observations: 2", "T: * : * : * 0.0",
+             "O: * : * : 0 1.0"]
     lines += [f"T: a : {s} : {(s + 1) % S} 1.0" for s in range(S)]
-    lines += [f"T: b : {s}\n" + " ".join("1.0" if j == s else "0" for j in range(S)) for s in range(S)]
+    lines += [f"T: b : {s}\n" + " ".join("1.0" if j == s else "0" for j in range(S))
+              for s in range(S)]
     t0 = time.perf_counter()
     m = parse_cassandra("\n".join(lines))
     assert time.perf_counter() - t0 < 2.0
@@ -189,14 +200,18 @@ def test_cassandra_errors(fname, line, col, words):
 
 @pytest.mark.parametrize("text, line, col, words", [
     ("states: 2\nactions: a\nobservations: 1\nT: a : 2 : 0 1.0\n", 4, 8, ["index 2", "2 states"]),
-    ("states: 2\nactions: a\nobservations: 1\nT: a : x : 0 1.0\n", 4, 8, ["unknown state 'x'", "0..1"]),
+    ("states: 2\nactions: a\nobservations: 1\nT: a : x : 0 1.0\n", 4, 8,
+     ["unknown state 'x'", "0..1"]),
     ("states: 2\nactions: a\n", 2, 10, ["observations:"]),
     ("states: x x\nactions: a\nobservations: o\n", 1, 11, ["twice"]),
-    ("states: x y\nactions: a\nobservations: o\nT: a identity\nO: a uniform\n0.5\n", 6, 1, ["unexpected number"]),
-    ("states: x y\nactions: a\nobservations: o\nT: a identity\nO: a : x : o\n", 5, 12, ["probability"]),
-    ("states: x y\nactions: a\nobservations: o\nT: a identity\nO: a uniform\nR: a : x : y 1 2\n", 6, 16,
+    ("states: x y\nactions: a\nobservations: o\nT: a identity\nO: a uniform\n0.5\n", 6, 1,
      ["unexpected number"]),
-    ("states: x y\nactions: a\nobservations: o\nT: a identity\nO: a uniform\nstates: 3\n", 6, 1, ["before"]),
+    ("states: x y\nactions: a\nobservations: o\nT: a identity\nO: a : x : o\n", 5, 12,
+     ["probability"]),
+    ("states: x y\nactions: a\nobservations: o\nT: a identity\nO: a uniform\nR: a : x : y 1 2\n",
+     6, 16, ["unexpected number"]),
+    ("states: x y\nactions: a\nobservations: o\nT: a identity\nO: a uniform\nstates: 3\n", 6, 1,
+     ["before"]),
     ("states: x y\nactions: a\nobservations: o\nT: a : x -0.5 1.5\nO: a uniform\n", 4, 1, ["-0.5"]),
     ("", 1, 1, ["empty"]),
     ("states: x\nvalues: money\n", 2, 9, ["reward"]),
@@ -304,7 +319,8 @@ def test_yaml_error_strings(init, obs, line, col, words):
 
 
 def test_yaml_duplicate_and_unavailable_conflict():
-    y = _Y.replace("{INIT}", "uniform").replace("{OBS}", "o").replace("  - [b, b, 1.0]\n", "  - [b, b, 1.0]\n  - [b, b, 0.0]\n")
+    y = (_Y.replace("{INIT}", "uniform").replace("{OBS}", "o")
+         .replace("  - [b, b, 1.0]\n", "  - [b, b, 1.0]\n  - [b, b, 0.0]\n"))
     err = error_of(parse_yaml, y, "m.yaml")
     assert "given twice" in err.diagnostics[0].message and where(err) == (9, 5)
     y = _Y.replace("{INIT}", "uniform").replace("{OBS}", "o") + "unavailable: [[go, b]]\n"
@@ -335,6 +351,7 @@ def test_yaml_large_model_is_fast(tmp_path):
 
 # -- round trip ---------------------------------------------------------------------------------
 def assert_models_equal(a: Model, b: Model) -> None:
+    """Same names, same arrays with the same dtypes, same meta apart from ``source``."""
     assert (a.name, a.var_names, a.domains, a.actions, a.observations) == \
            (b.name, b.var_names, b.domains, b.actions, b.observations)
     for x, y in [(a.values, b.values), (a.T_indptr, b.T_indptr), (a.O, b.O), (a.init, b.init)]:
@@ -344,19 +361,22 @@ def assert_models_equal(a: Model, b: Model) -> None:
     assert (a.available is None) == (b.available is None)
     if a.available is not None:
         assert np.array_equal(a.available, b.available)
-    strip = lambda d: {k: v for k, v in d.items() if k != "source"}
+    def strip(d: dict) -> dict:
+        return {k: v for k, v in d.items() if k != "source"}
     assert strip(a.meta) == strip(b.meta)
 
 
 hyp = pytest.importorskip("hypothesis")
 from hypothesis import given, settings, strategies as st  # noqa: E402
 
-_NAMES = st.sampled_from(["a", "b", "on", "off", "yes", "no", "null", "None", "true", "1", "01", "-2",
-                          "1e5", "0.5", "x y", "*", "#c", "a:b", "[", "é", "'q'", "tiger-left", "~"])
+_NAMES = st.sampled_from(["a", "b", "on", "off", "yes", "no", "null", "None", "true", "1", "01",
+                          "-2", "1e5", "0.5", "x y", "*", "#c", "a:b", "[", "é", "'q'",
+                          "tiger-left", "~"])
 
 
 @st.composite
 def models(draw) -> Model:
+    """Small valid models whose names are chosen to trip the YAML quoting rules."""
     V = draw(st.integers(1, 3))
     var_names = tuple(f"v{k}" for k in range(V))
     domains = []
@@ -365,13 +385,15 @@ def models(draw) -> Model:
             lo = draw(st.integers(-3, 3))
             domains.append(tuple(range(lo, lo + draw(st.integers(1, 3)))))
         else:
-            vals = draw(st.lists(st.one_of(_NAMES, st.integers(-5, 5)), min_size=1, max_size=3, unique=True))
+            vals = draw(st.lists(st.one_of(_NAMES, st.integers(-5, 5)),
+                                 min_size=1, max_size=3, unique=True))
             domains.append(tuple(vals))
     full = np.indices([len(d) for d in domains]).reshape(V, -1).T
     if draw(st.booleans()):
         values = full.astype(np.int32)
     else:
-        pick = draw(st.lists(st.integers(0, len(full) - 1), min_size=1, max_size=len(full), unique=True))
+        pick = draw(st.lists(st.integers(0, len(full) - 1),
+                             min_size=1, max_size=len(full), unique=True))
         values = full[pick].astype(np.int32)
     S = len(values)
     actions = tuple(draw(st.lists(_NAMES, min_size=1, max_size=3, unique=True)))
@@ -380,7 +402,8 @@ def models(draw) -> Model:
     floats = st.floats(0.01, 1.0)
     available = None
     if draw(st.booleans()):
-        available = np.array(draw(st.lists(st.booleans(), min_size=A * S, max_size=A * S))).reshape(A, S)
+        flags = draw(st.lists(st.booleans(), min_size=A * S, max_size=A * S))
+        available = np.array(flags).reshape(A, S)
         available[0] = True
     indptr = np.zeros((A, S + 1), np.int64)
     T_indices, T_probs = [], []
@@ -388,7 +411,8 @@ def models(draw) -> Model:
         idx, prb = [], []
         for s in range(S):
             if available is None or available[a, s]:
-                succ = draw(st.permutations(range(S)))[: draw(st.integers(1, S))]   # unsorted on purpose
+                # Unsorted on purpose: the loader must keep a row's order as written.
+                succ = draw(st.permutations(range(S)))[: draw(st.integers(1, S))]
                 w = np.array([draw(floats) for _ in succ])
                 idx += list(succ)
                 prb += (w / w.sum()).tolist()
@@ -405,7 +429,8 @@ def models(draw) -> Model:
     init[init < 0.5] = 0.0
     init[0] += 1.0
     init /= init.sum()
-    meta = draw(st.sampled_from([{}, {"discount": 0.95, "notes": ["x"], "flag": True, "none": None}]))
+    meta = draw(st.sampled_from([{}, {"discount": 0.95, "notes": ["x"], "flag": True,
+                                      "none": None}]))
     return Model(draw(_NAMES), var_names, tuple(domains), values, actions, observations, indptr,
                  T_indices, T_probs, O, init, available, meta)
 
@@ -446,7 +471,8 @@ def test_validate_unavailable_rows_and_problems():
     err = error_of(validate_model, _two_state(**empty))
     assert "no transitions for action b in state y" in err.diagnostics[0].message
     validate_model(_two_state(**empty, available=np.array([[True, True], [True, False]])))
-    err = error_of(validate_model, _two_state(init=np.array([np.nan, 1.0]), O=np.full((2, 2, 1), 0.5)))
+    err = error_of(validate_model,
+                   _two_state(init=np.array([np.nan, 1.0]), O=np.full((2, 2, 1), 0.5)))
     msgs = " | ".join(d.message for d in err.diagnostics)
     assert "initial probability of state x is nan" in msgs and msgs.count("O(") == 4
     dup = dict(T_indptr=np.array([[0, 2, 3], [0, 1, 2]], np.int64),
@@ -462,9 +488,9 @@ def test_validate_unavailable_rows_and_problems():
 
 def test_validate_caps_the_list():
     S = 100
-    m = Model("m", ("state",), (tuple(range(S)),), np.arange(S, dtype=np.int32)[:, None], ("a",), ("o",),
-              np.zeros((1, S + 1), np.int64), [np.zeros(0, np.int32)], [np.zeros(0)],
-              np.ones((1, S, 1)), np.full(S, 1 / S))
+    m = Model("m", ("state",), (tuple(range(S)),), np.arange(S, dtype=np.int32)[:, None],
+              ("a",), ("o",), np.zeros((1, S + 1), np.int64), [np.zeros(0, np.int32)],
+              [np.zeros(0)], np.ones((1, S, 1)), np.full(S, 1 / S))
     err = error_of(validate_model, m)
     assert len(err.diagnostics) == 21 and "80 more transition rows" in err.diagnostics[-1].message
 

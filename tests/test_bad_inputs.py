@@ -10,7 +10,15 @@ from pathlib import Path
 
 import pytest
 
+from drone_fixture import drone
+from sciltl.compiler.check import model_build
+from sciltl.compiler.frontend import compile_file
+from sciltl.compiler.labeling import lower
+from sciltl.core import dfa
 from sciltl.errors import SciltlError
+from sciltl.experiments.executors import iter_episodes
+from sciltl.runtime.controller import Controller
+from sciltl.runtime.limits import MAX_TREE_NODES, MCTSSettings, tree_bytes_per_node
 
 BAD = Path(__file__).parent / "bad"
 CASES = sorted(p.name for p in BAD.iterdir()
@@ -59,11 +67,6 @@ def test_bad_input(name, outcomes):
 def test_tree_of_2000_simulations_on_the_drone_stays_under_10_mb():
     """The engine's arrays after a 2000-simulation search from the drone's prior: one node per
     simulation, and all of its arrays (grown by doubling) together under 10 MB."""
-    from sciltl.compiler.frontend import compile_file
-    from sciltl.compiler.labeling import lower
-    from sciltl.runtime.controller import Controller
-    from sciltl.runtime.limits import tree_bytes_per_node
-
     c = compile_file(BAD.parent.parent / "examples" / "drone.sciltl")
     m = c.program.model
     ctl = Controller(m, lower(c.abstraction), c.dfa, sims=2000, depth=20, seed=0)
@@ -81,19 +84,11 @@ def test_tree_of_2000_simulations_on_the_drone_stays_under_10_mb():
 
 
 def test_sims_past_the_tree_limit_is_a_clear_error():
-    from drone_fixture import drone
-    from sciltl.runtime.limits import MCTSSettings
-    from sciltl.runtime.limits import MAX_TREE_NODES
-    from sciltl.experiments.executors import iter_episodes
-
     m, lab, d = drone(4)
     with pytest.raises(SciltlError, match="tree is limited to 16,777,216 nodes"):
         next(iter_episodes(m, lab, d, MCTSSettings(sims=MAX_TREE_NODES), [0]))
 
 
 def test_model_and_dfa_limits_exist():
-    from sciltl.core import dfa
-    from sciltl.compiler.check import model_build
-
     assert model_build.MAX_STATES == 1 << 22
     assert dfa.EXPLICIT_MAX_PROPS == 20 and dfa.EXPLICIT_MAX_ENTRIES == 1 << 27

@@ -13,8 +13,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from sciltl.compiler.labeling import lower
+from sciltl.runtime.exact.solve import solve
+
 ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("bench_convergence", ROOT / "bench" / "convergence.py")
+_spec = importlib.util.spec_from_file_location("bench_convergence",
+                                               ROOT / "bench" / "convergence.py")
 conv = importlib.util.module_from_spec(_spec)
 sys.modules[_spec.name] = conv      # dataclasses look their module up there
 _spec.loader.exec_module(conv)
@@ -39,9 +43,6 @@ def test_error_shrinks_and_action_agrees(sweep, name):
 def test_depth_means_the_same_horizon():
     """The engine's ``d_max`` is the solver's horizon: with many simulations the root estimate
     is close to ``V*_D`` and not to the neighbouring horizons' values (the chain's differ)."""
-    from sciltl.compiler.labeling import lower
-    from sciltl.runtime.exact.solve import solve
-
     case = next(c for c in conv.CASES if c.name.startswith("chain"))
     cs = case.compiled()
     m, lab, dfa = cs.program.model, lower(cs.abstraction), cs.dfa

@@ -38,7 +38,7 @@ class Unsupported(ValueError):
 
 
 class ParseError(ValueError):
-    pass
+    """A line that is not a formula of its dialect."""
 
 
 _TOKEN = re.compile(r"""\s*(?:
@@ -62,6 +62,7 @@ _CONST = {"true": True, "false": False, "True": True, "False": False}
 
 
 def tokenize(text: str, dialect: str) -> list[str]:
+    """The tokens of a suite formula, with Spot's glued operators (``GFa``) split apart."""
     toks: list[str] = []
     pos = 0
     text = text.strip()
@@ -192,6 +193,8 @@ def _spot_fusion(text: str) -> str:
 
 @dataclass
 class Entry:
+    """One formula of a suite file, with where it stands."""
+
     suite: str
     number: int          # 1-based among the suite's formulas
     line: int            # 1-based line in the file
@@ -208,6 +211,7 @@ def material_dir() -> Path | None:
 
 
 def read_suite(path: Path) -> list[Entry]:
+    """The formulas of a suite file, one per non-blank, non-comment line."""
     out = []
     label = ""
     for k, line in enumerate(path.read_text(encoding="utf-8").splitlines(), start=1):

@@ -13,6 +13,7 @@ Usage: python bench/bench_dfa.py [--cap 60] [--suite-cap 2] [--reps 50] [--skip-
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
 import os
 import statistics
 import subprocess
@@ -25,7 +26,10 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "tests"))
 
+from ltl_suites import SUITE_DIALECT, material_dir, parse, read_suite  # noqa: E402
+
 from sciltl.compiler.automata import build_dfa, build_symbolic, mona  # noqa: E402
+from sciltl.compiler.frontend import compile_file  # noqa: E402
 from sciltl.errors import SciltlError  # noqa: E402
 from sciltl.core.ltl import And, Eventually, Not, Prop, Until, disj  # noqa: E402
 
@@ -33,11 +37,13 @@ PAPER_SPEC = "F located & F landed & (!landed U located)"
 
 
 def paper_formula():
+    """The paper objective, ``PAPER_SPEC``, with ``located`` as one abstracted proposition."""
     loc, lan = Prop("located"), Prop("landed")
     return And(And(Eventually(loc), Eventually(lan)), Until(Not(lan), loc))
 
 
 def median_ms(fn, reps: int) -> float:
+    """Median milliseconds of ``fn()`` over ``reps`` calls, after one warm-up call."""
     fn()  # warm: imports, parser tables, first-call caches
     ts = []
     for _ in range(reps):
@@ -45,15 +51,6 @@ def median_ms(fn, reps: int) -> float:
         fn()
         ts.append(time.perf_counter() - t)
     return statistics.median(ts) * 1e3
-
-
-def frontend_compiler():
-    """``compile_file`` of the lead's frontend (spec file to DFA), or None if not there yet."""
-    try:
-        from sciltl.compiler.frontend import compile_file
-    except ImportError:
-        return None
-    return compile_file
 
 
 def flat_ltlf2dfa(cap: float) -> tuple[str, float | None]:
@@ -113,8 +110,6 @@ def _timed_build(conn, f, backend: str, cap: float) -> None:
 
 def capped_build(f, backend: str, cap: float) -> float | None:
     """Seconds to build the DFA in a forked process, or None when over ``cap`` (killed)."""
-    import multiprocessing as mp
-
     ctx = mp.get_context("fork")
     recv, send = ctx.Pipe(duplex=False)
     p = ctx.Process(target=_timed_build, args=(send, f, backend, cap))
@@ -128,8 +123,7 @@ def capped_build(f, backend: str, cap: float) -> float | None:
 
 
 def suite_totals(suite: str, cap: float) -> None:
-    from ltl_suites import SUITE_DIALECT, material_dir, parse, read_suite
-
+    """Print both backends' total time on one suite, formulas each finishes within ``cap``."""
     mat = material_dir()
     if mat is None:
         print(f"  {suite}: SCILTL_MATERIAL not set, skipped")
@@ -171,7 +165,6 @@ def main() -> None:
 
     have_mona = mona.mona_path() is not None
     f = paper_formula()
-    compile_file = frontend_compiler()
     spec = ROOT / "examples" / "drone.sciltl"
     print(f"paper objective: {PAPER_SPEC}")
     native_ms = median_ms(lambda: build_dfa(f, "native"), args.reps)
@@ -184,15 +177,16 @@ def main() -> None:
               f"MONA/native = {mona_ms / native_ms:.1f}")
     else:
         print("  MONA backend: mona not on PATH, skipped")
-    if compile_file is None or not spec.exists():
-        print("  (sciltl.compiler.frontend not available: no end-to-end timing from the spec)")
+    if not spec.exists():
+        print(f"  ({spec} not found: no end-to-end timing from the spec)")
     else:
         for b in ("native", "mona") if have_mona else ("native",):
             ms = median_ms(lambda: compile_file(spec, backend=b), max(5, args.reps // 5))
             print(f"  end to end, {spec.name} (parse, check, NNF, abstraction, DFA), {b}: "
                   f"{ms:.2f} ms")
     if not args.skip_flat:
-        print(f"flat formula (257 propositions), ltlf2dfa to_dfa() in a subprocess, cap {args.cap:g} s:")
+        print(f"flat formula (257 propositions), ltlf2dfa to_dfa() in a subprocess, "
+              f"cap {args.cap:g} s:")
         text, secs = flat_ltlf2dfa(args.cap)
         print(f"  ltlf2dfa to_dfa(): {text}")
         ref = secs if secs is not None else args.cap

@@ -26,6 +26,8 @@ sys.path.insert(0, str(ROOT))
 
 from sciltl.compiler.frontend import compile_file, compile_text  # noqa: E402
 from sciltl.compiler.labeling import lower  # noqa: E402
+from sciltl.runtime.controller import Controller  # noqa: E402
+from sciltl.runtime.exact.solve import solve  # noqa: E402
 
 # A fully observable gamble: "go" advances with probability 1/2 (three steps to the goal),
 # "risky" jumps to the goal with probability 0.3 and dies otherwise. With D = 4 going is worth
@@ -35,6 +37,8 @@ CHAIN = (ROOT / "examples" / "chain.sciltl").read_text()
 
 @dataclass
 class Case:
+    """A small model and objective with a horizon the exact solver handles."""
+
     name: str
     source: str          # a path under the repository, or inline text
     spec: str
@@ -57,8 +61,6 @@ SIMS = [10, 30, 100, 300, 1000, 3000, 10000, 30000, 100000]
 
 def exact(case: Case) -> dict:
     """``V*_D``, the optimal first actions and the solver's node count."""
-    from sciltl.runtime.exact.solve import solve
-
     c = case.compiled()
     r = solve(c.program.model, lower(c.abstraction), c.dfa, case.depth)
     return {"value": r.value, "best": sorted(r.best_actions), "nodes": r.nodes,
@@ -67,8 +69,6 @@ def exact(case: Case) -> dict:
 
 def mcts_runs(case: Case, sims: list[int], seeds: list[int], c_ucb: float = 1.0) -> dict:
     """Per simulation count: root estimates and chosen actions, one per seed."""
-    from sciltl.runtime.controller import Controller
-
     cs = case.compiled()
     m, lab, dfa = cs.program.model, lower(cs.abstraction), cs.dfa
     out = {}
@@ -97,6 +97,7 @@ def summarize(case: Case, sims: list[int], seeds: list[int], c_ucb: float = 1.0)
 
 
 def plot(results: list[dict], out: Path) -> None:
+    """Error and agreement against simulations, one line per case, saved to ``out``."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -106,11 +107,13 @@ def plot(results: list[dict], out: Path) -> None:
     for res in results:
         n = np.array([r["sims"] for r in res["rows"]], float)
         mae = np.array([r["mae"] for r in res["rows"]])
-        ax1.loglog(n, np.maximum(mae, 1e-6), "o-", label=f"{res['case']}, V*={res['exact']['value']:.4f}")
+        ax1.loglog(n, np.maximum(mae, 1e-6), "o-",
+                   label=f"{res['case']}, V*={res['exact']['value']:.4f}")
         ax2.semilogx(n, [r["agree"] for r in res["rows"]], "o-", label=res["case"])
     n = np.array(SIMS, float)
     ref = results[0]["rows"][2]["mae"] if results and len(results[0]["rows"]) > 2 else 0.5
-    ax1.loglog(n, ref * np.log(n) / n * (100 / np.log(100)), "k--", lw=1, label="∝ log n / n (UCT bias)")
+    ax1.loglog(n, ref * np.log(n) / n * (100 / np.log(100)), "k--", lw=1,
+               label="∝ log n / n (UCT bias)")
     ax1.loglog(n, ref * np.sqrt(100 / n), "k:", lw=1, label="∝ 1/√n")
     ax1.set_xlabel("simulations per decision n")
     ax1.set_ylabel("mean |V̂(b₀) − V*_D|")

@@ -33,6 +33,7 @@ if str(ROOT) not in sys.path:
 
 
 def available() -> bool:
+    """Is pomdp_py importable?"""
     try:
         import pomdp_py  # noqa: F401
     except ImportError:
@@ -194,6 +195,8 @@ def main() -> None:
         print("pomdp_py not importable (pip install 'sciltl[bench]'): nothing to compare")
         return
     sys.path.insert(0, str(ROOT / "bench"))
+    # Not at the top: bench_mcts imports this module for its POMCP column, so there this import
+    # would load bench_mcts a second time (as ``bench_mcts``, beside ``__main__``).
     from bench_mcts import build, throughput
 
     m, cl, d, _ = build(args.n)

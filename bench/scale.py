@@ -19,6 +19,7 @@ what a parallel run costs.
 from __future__ import annotations
 
 import argparse
+import multiprocessing as mp
 import os
 import statistics
 import sys
@@ -31,6 +32,7 @@ sys.path.insert(0, str(ROOT))
 from sciltl.compiler.frontend import compile_file  # noqa: E402
 from sciltl.compiler.labeling import lower  # noqa: E402
 from sciltl.runtime.limits import MCTSSettings  # noqa: E402
+from sciltl.experiments.distributed import DaskEngine  # noqa: E402
 from sciltl.experiments.executors import iter_episodes  # noqa: E402
 from sciltl.runtime.labeling_eval import compile_labeling  # noqa: E402
 
@@ -48,8 +50,6 @@ def machine_parallelism(workers: int, n: int = 2_000_000) -> float:
     """How much faster ``workers`` copies of a pure CPU loop finish at once than one after
     another, now: a gauge of what the machine gives parallel work (a shared host's cores are
     often not all there)."""
-    import multiprocessing as mp
-
     one = _spin(n)
     with mp.get_context("spawn").Pool(workers) as pool:
         pool.map(_spin, [1000] * workers)      # started and warm
@@ -93,7 +93,6 @@ def main() -> int:
     cluster = None
     start = 0.0
     try:
-        from sciltl.experiments.distributed import DaskEngine
         t0 = time.perf_counter()
         cluster = DaskEngine(f"local:{a.workers}")
         start = time.perf_counter() - t0

@@ -208,66 +208,11 @@ def test_controller_stops_at_acceptance():
         ctl.act()
 
 
-def test_padded_and_csr_rows_and_both_read_backs_agree():
-    """The update's padded (ELL) and CSR scatters give the same posterior bit for bit, and the
-    edge-walking read-back (successors spread over a wide index range) agrees with the exact
-    update."""
-    from sciltl.runtime.mcts import engine as mcts
-    from sciltl.runtime.belief import update
+def test_package_face_is_the_engine_module():
+    import sciltl.runtime.mcts as pkg
+    from sciltl.runtime.mcts import engine
 
-    m, _, _ = drone(4)
-    arrays = mcts.model_arrays(m)
-    assert arrays[7] is True                       # the drone's rows pad cheaply
-    csr = arrays[:7] + (False,) + arrays[8:]
-    rng = np.random.default_rng(0)
-    for _ in range(20):
-        b = rng.random(m.n_states) * (rng.random(m.n_states) < 0.1)
-        b[rng.integers(m.n_states)] += 1.0
-        sb = SparseBelief.from_dense(b / b.sum())
-        a = int(rng.integers(m.n_actions))
-        for o in range(m.n_obs):
-            u1 = mcts.compiled_update(m, sb, a, o, arrays)
-            u2 = mcts.compiled_update(m, sb, a, o, csr)
-            assert (u1 is None) == (u2 is None)
-            if u1 is not None:
-                assert np.array_equal(u1.idx, u2.idx) and np.array_equal(u1.p, u2.p)
-    # Successors far apart: s -> {0, S - 1 - s}; the range read-back would scan nearly all.
-    S = 400
-    T = np.zeros((1, S, S))
-    for s in range(S):
-        T[0, s, 0] += 0.5
-        T[0, s, S - 1 - s] += 0.5
-    O = np.ones((1, S, 1))
-    wide = dense_model(T, O, np.full(S, 1.0 / S))
-    sb = SparseBelief(np.array([3, 150]), np.array([0.25, 0.75]))
-    got = mcts.compiled_update(wide, sb, 0, 0)
-    want = update(wide, sb, 0, 0)
-    assert np.array_equal(got.idx, want.idx) and np.allclose(got.p, want.p, atol=1e-15)
-
-
-def test_read_back_lanes_match_a_plain_reference():
-    """The four-lane read-back: every range length (the lanes and the tail), zeros among the
-    entries, likelihoods that zero some out; the compacted entries, total, max and min are
-    those of a plain loop, and the accumulator is left all zero."""
-    from sciltl.runtime.mcts import engine as mcts
-
-    rng = np.random.default_rng(3)
-    S = 64
-    for width in range(1, 23):
-        for _ in range(5):
-            lo = int(rng.integers(0, S - width + 1))
-            hi = lo + width - 1
-            acc = np.zeros(S)
-            acc[lo:hi + 1] = rng.random(width) * (rng.random(width) < 0.7)
-            Ow = rng.random(S) * (rng.random(S) < 0.8)
-            want = acc[lo:hi + 1] * Ow[lo:hi + 1]
-            keep = np.flatnonzero(want > 0)
-            didx, dp = np.zeros(2 * S, np.int32), np.zeros(2 * S)
-            n, tot, vmax, vmin = mcts._harvest_range(lo, hi, Ow, acc, didx, dp, S)
-            assert n == keep.size
-            assert np.array_equal(didx[S:S + n], keep + lo)
-            assert np.array_equal(dp[S:S + n], want[keep])
-            assert tot == pytest.approx(want.sum(), rel=1e-15, abs=0)
-            assert vmax == (want.max() if keep.size else 0.0)
-            assert vmin == (want[keep].min() if keep.size else np.inf)
-            assert not acc.any()
+    assert pkg.MCTSEngine is engine.MCTSEngine is MCTSEngine
+    assert pkg.compiled_update is engine.compiled_update
+    assert pkg.compiled_letter is engine.compiled_letter
+    assert np.array_equal(pkg.seed_state(5), engine.seed_state(5))

@@ -21,7 +21,8 @@ from sciltl.core.ltl import (
 from sciltl.testing.semantics import eval_finite, eval_lasso
 
 HAVE_MONA = mona.mona_path() is not None
-needs_mona = pytest.mark.skipif(not HAVE_MONA, reason="`mona` is not on PATH (apt-get install mona)")
+needs_mona = pytest.mark.skipif(not HAVE_MONA,
+                                reason="`mona` is not on PATH (apt-get install mona)")
 
 LOC, LAN = Prop("located"), Prop("landed")
 PAPER = And(And(Eventually(LOC), Eventually(LAN)), Until(Not(LAN), LOC))

@@ -28,7 +28,8 @@ pytestmark = pytest.mark.skipif(
     MAT is None, reason="SCILTL_MATERIAL is not set: point it at the shared material folder "
                         "(CI sets ../shared/material; here /work/shared/material)")
 HAVE_MONA = mona.mona_path() is not None
-needs_mona = pytest.mark.skipif(not HAVE_MONA, reason="`mona` is not on PATH (apt-get install mona)")
+needs_mona = pytest.mark.skipif(not HAVE_MONA,
+                                reason="`mona` is not on PATH (apt-get install mona)")
 
 FAST_BUDGET = 2.0     # seconds per backend per formula in the default run
 FAST_MAX_PROPS = 10   # wider formulas (minimal DFAs of thousands of states) wait for --runslow

@@ -41,7 +41,8 @@ CASES = [
      "`T` needs 2 rows (one per state), not 1"),
     ("initial weights do not sum to 1",
      "pomdp m { states a, c; actions go; observations o; init {a: 0.5, c: 0.4} T = identity; "
-     "O = uniform; }\nspec s := F b[a] > 0.5;", 1, 52, "the initial probabilities sum to 0.9, not 1"),
+     "O = uniform; }\nspec s := F b[a] > 0.5;", 1, 52,
+     "the initial probabilities sum to 0.9, not 1"),
     ("empty initial distribution",
      "pomdp m { var x : 0..3; init uniform where x > 5; action up { x' = x; } " + ONE, 1, 25,
      "the initial distribution is empty: no state satisfies the initial condition"),
@@ -49,8 +50,9 @@ CASES = [
      "pomdp m { var x : 0..3 = 0; action up { x' = min(x+1,3); } observations none, some; "
      "observe { when x > 1 => some; } }\nspec s := F P(x == 3) >= 1;", 1, 85,
      "no case of this `observe` applies to state (x=0) (add `otherwise => ...`)"),
-    ("nonlinear predicate", EXPLICIT + "T = identity; O = uniform; }\npred bad := b[a] * b[c] > 0.1;"
-     "\nspec s := F bad;", 2, 13,
+    ("nonlinear predicate",
+     EXPLICIT + "T = identity; O = uniform; }\npred bad := b[a] * b[c] > 0.1;\nspec s := F bad;",
+     2, 13,
      "this product of two belief terms is not linear in the belief: an atom must have the form "
      "p·b ⋈ c"),
     ("G is not co-safe", BASE + "spec s := F done & G !done;", 8, 20,
@@ -121,7 +123,7 @@ def test_several_independent_errors_are_reported_together(tmp_path, capsys):
     f.write_text(BASE + "spec s1 := G done;\nspec s2 := F nope;\nspec s3 := F (done & 1);\n")
     assert main(["check", str(f)]) == 1
     err = capsys.readouterr().err
-    heads = [l for l in err.splitlines() if ": error: " in l]
+    heads = [ln for ln in err.splitlines() if ": error: " in ln]
     assert [h.split(": error:")[0] for h in heads] == [f"{f}:8:12", f"{f}:9:14", f"{f}:10:22"]
     assert err.rstrip().endswith("3 errors")
 
@@ -154,7 +156,7 @@ def test_model_and_predicate_errors_are_reported_together(tmp_path, capsys):
                  "  observations none;\n  observe { otherwise => none; }\n}\n"
                  "pred done := P(y == 1) > 0;\nspec s := F P(x == 3) >= 1 & G P(x == 0) >= 1;\n")
     assert main(["check", str(f)]) == 1
-    heads = [l for l in capsys.readouterr().err.splitlines() if ": error: " in l]
+    heads = [ln for ln in capsys.readouterr().err.splitlines() if ": error: " in ln]
     assert [h.split(": error: ")[1].split(" ")[0] for h in heads] == ["`x'`", "unknown", "spec"]
     assert heads[0].startswith(f"{f}:3:20:") and heads[1].startswith(f"{f}:7:16:")
     assert heads[2].startswith(f"{f}:8:30:")

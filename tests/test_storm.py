@@ -164,7 +164,8 @@ def random_mdp_text(rng: np.random.Generator, props: list[str]) -> str:
             or [names[int(rng.integers(1, S))]]
         cond = " or ".join(f"state == {s}" for s in states)
         preds.append(f"pred {p} := P({cond}) >= 1;")
-    return (f"pomdp r {{\n  states {', '.join(names)};\n  actions {', '.join(f'a{a}' for a in range(A))};\n"
+    actions = ", ".join(f"a{a}" for a in range(A))
+    return (f"pomdp r {{\n  states {', '.join(names)};\n  actions {actions};\n"
             f"  observations {', '.join('o' + s for s in names)};\n  init {{ s0: 1 }}\n"
             "  O = identity;\n" + "\n".join(acts) + "\n}\n" + "\n".join(preds) + "\n")
 

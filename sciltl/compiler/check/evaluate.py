@@ -392,10 +392,10 @@ class Evaluator:
             f = self._formula(self._bool_or_formula(self.ev(e.arg, sc), e.arg), e.arg)
             cls = {"X": ltl.Next, "F": ltl.Eventually, "G": ltl.Always}[op]
             return V("ltl", cls(f, span=e.span))
-        l = self._formula(self._bool_or_formula(self.ev(e.left, sc), e.left), e.left)
-        r = self._formula(self._bool_or_formula(self.ev(e.right, sc), e.right), e.right)
+        lf = self._formula(self._bool_or_formula(self.ev(e.left, sc), e.left), e.left)
+        rf = self._formula(self._bool_or_formula(self.ev(e.right, sc), e.right), e.right)
         cls = {"U": ltl.Until, "R": ltl.Release, "W": ltl.WeakUntil}[op]
-        return V("ltl", cls(l, r, span=e.span))
+        return V("ltl", cls(lf, rf, span=e.span))
 
     def _bool_or_formula(self, v: V, node: A.Node) -> V:
         if v.kind not in ("bool", "bpred", "ltl"):
@@ -605,18 +605,18 @@ class Evaluator:
         body = e.body
         if not (isinstance(body, A.Compare) and len(body.ops) == 1):
             return None
-        l, r = body.operands
+        lhs, rhs = body.operands
         op = body.ops[0]
         flip = {">": "<", ">=": "<=", "<": ">", "<=": ">="}
         if op not in flip:
             return None
-        if isinstance(r, A.BeliefOf) and not isinstance(l, A.BeliefOf):
-            l, r, op = r, l, flip[op]
-        if not (isinstance(l, A.BeliefOf) and isinstance(l.index, A.Name)
-                and l.index.id == e.var):
+        if isinstance(rhs, A.BeliefOf) and not isinstance(lhs, A.BeliefOf):
+            lhs, rhs, op = rhs, lhs, flip[op]
+        if not (isinstance(lhs, A.BeliefOf) and isinstance(lhs.index, A.Name)
+                and lhs.index.id == e.var):
             return None
         try:
-            c = self.const_value(r, replace(sc, locals={k: v for k, v in sc.locals.items()
+            c = self.const_value(rhs, replace(sc, locals={k: v for k, v in sc.locals.items()
                                                         if k != e.var}), "a constant")
         except SciltlError:
             return None

@@ -71,20 +71,20 @@ def _reference_drone(N: int, stay: bool, diag: bool):
             cand += [(tx + ux, ty + uy) for ux, uy in ((0, 1), (0, -1), (1, 0), (-1, 0))]
             cand = [(x, y) for x, y in cand if 0 <= x < N and 0 <= y < N]
             T[a][s] = {idx[(ndx, ndy, x, y)]: 1 / len(cand) for x, y in cand}
-    obs = {}
+    O = {}
     for (dx, dy, tx, ty), s in idx.items():
         ex, ey = tx - dx, ty - dy
         inview = abs(ex) + abs(ey) <= 1 or (diag and abs(ex) == 1 and abs(ey) == 1)
         if not inview:
-            obs[s] = {"None": 1.0}
+            O[s] = {"None": 1.0}
             continue
         quads = [q for q, ok in (("SW", ex <= 0 and ey <= 0), ("NW", ex <= 0 and ey >= 0),
                                  ("NE", ex >= 0 and ey >= 0), ("SE", ex >= 0 and ey <= 0)) if ok]
-        obs[s] = {q: 1 / len(quads) for q in quads}
+        O[s] = {q: 1 / len(quads) for q in quads}
     corner = {(0, 0), (0, N - 1), (N - 1, 0), (N - 1, N - 1)}
     start = [idx[(0, 0, tx, ty)] for tx, ty in cells if (tx, ty) not in corner]
     init = {s: 1 / len(start) for s in start}
-    return T, obs, init
+    return T, O, init
 
 
 @pytest.mark.parametrize("N,stay,diag", [(4, False, True), (4, True, False), (3, True, True)])
@@ -92,7 +92,7 @@ def test_drone_model_matches_reference(N, stay, diag):
     prog = check_file(EXAMPLES / "drone.sciltl",
                       {"N": str(N), "STAY": str(stay).lower(), "DIAG": str(diag).lower()})
     m = prog.model
-    T, obs, init = _reference_drone(N, stay, diag)
+    T, O, init = _reference_drone(N, stay, diag)
     assert m.n_states == N ** 4
     assert np.allclose(m.init, [init.get(s, 0.0) for s in range(m.n_states)])
     for ai, a in enumerate(m.actions):
@@ -102,7 +102,7 @@ def test_drone_model_matches_reference(N, stay, diag):
             assert got.keys() == T[a][s].keys(), (a, m.state_name(s))
             assert all(abs(got[k] - T[a][s][k]) < 1e-12 for k in got)
         for s in range(m.n_states):
-            want = [obs[s].get(o, 0.0) for o in m.observations]
+            want = [O[s].get(o, 0.0) for o in m.observations]
             assert np.allclose(m.O[ai, s], want), (a, m.state_name(s))
 
 

@@ -666,7 +666,7 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
     indptr = np.zeros((A_, S + 1), dtype=np.int64)
     T_idx: list[np.ndarray] = []
     T_p: list[np.ndarray] = []
-    obs = np.zeros((A_, S, Z))
+    O = np.zeros((A_, S, Z))
     avail = np.ones((A_, S), dtype=bool)
     for ai, a in enumerate(sk.actions):
         try:
@@ -702,7 +702,7 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
             bag.extend(e)
             continue
         try:
-            obs[ai] = b.observation(a)
+            O[ai] = b.observation(a)
         except SciltlError as e:
             bag.extend(e)
     if bag or b.probe:
@@ -711,6 +711,6 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
     domains = tuple(tuple(v.labels) for v in sk.vars)
     values = np.stack([i.astype(np.int32) for i in b.space.idx], axis=1)
     return Model(sk.name, names, domains, values, tuple(sk.actions), tuple(sk.observations),
-                 indptr, T_idx, T_p, obs, init, avail if not avail.all() else None,
+                 indptr, T_idx, T_p, O, init, avail if not avail.all() else None,
                  meta={"source": "inline", "explicit": sk.explicit,
                        "product_states": sk.n_states})

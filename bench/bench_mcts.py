@@ -1,9 +1,11 @@
 """MCTS throughput on the drone model (4×4, 8×8, 16×16) and the paper's 100-run experiment.
 
-    python bench/bench_mcts.py                    # throughput, POMCP peer, the 100-run experiment
-    python bench/bench_mcts.py --baseline OLD.py  # also an older mcts.py, side by side
-    python bench/bench_mcts.py --case-study       # the experiment under every SEMANTICS §9 reading
-    python bench/bench_mcts.py --json out.json    # machine-readable results as well
+    python bench/bench_mcts.py                      # throughput, POMCP peer, 100-run experiment
+    python bench/bench_mcts.py --baseline OLD_ROOT  # also an older checkout's engine, side by side
+    python bench/bench_mcts.py --baseline OLD.py    # ... or one self-contained engine module
+    python bench/bench_mcts.py --throughput-only    # the throughput table alone
+    python bench/bench_mcts.py --case-study         # the experiment, every SEMANTICS §9 reading
+    python bench/bench_mcts.py --json out.json      # machine-readable results as well
 
 Everything goes through the real pipeline: ``examples/drone.sciltl`` compiled with ``--set N=…``
 (model, DFA, lowered labeling), not the test fixture. Throughput is measured from the prior
@@ -12,53 +14,103 @@ CPU second (``time.process_time``: on a shared machine that is what one core giv
 several repetitions after a warm-up that compiles or loads the numba code; wall-clock rates are
 printed too. pomdp_py's POMCP (``bench/peer_pomcp.py``) is timed on the 4×4 model in the same
 run when pomdp_py is importable.
+
+``--baseline`` takes the root of an older checkout (a ``git worktree`` of an older commit, say):
+its whole ``sciltl`` package is copied to a fixed temporary folder as ``sciltl_baseline``, with
+its absolute ``sciltl`` imports rewritten (relative ones resolve as they are), and imported
+beside the current one. It builds the drone from its own ``examples/drone.sciltl`` with its own
+pipeline, and both engines are timed interleaved in one process; the table gives the ratio
+now/baseline per case and says when the two trees differ. The copy is rewritten only where the
+checkout changed, so numba's cache beside it stays valid from one run to the next. A single
+``.py`` file is loaded as a module of the current package instead (``sciltl.runtime.mcts.``
+plus its stem): that suits an engine module that imports only what the current package still
+has, such as the engine before it was split from its kernels.
 """
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import hashlib
+import importlib
 import importlib.util
 import json
+import re
+import shutil
 import sys
+import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
+
+import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 
-from sciltl.compiler.frontend import compile_file  # noqa: E402
-from sciltl.compiler.labeling import lower  # noqa: E402
-from sciltl.runtime.limits import MCTSSettings  # noqa: E402
-from sciltl.experiments.stats import format_summary
 from sciltl.experiments.executors import run_experiment  # noqa: E402
-from sciltl.runtime.labeling_eval import compile_labeling  # noqa: E402
-from sciltl.runtime.mcts import engine as mcts_now  # noqa: E402
-from sciltl.runtime.product import initial_state  # noqa: E402
+from sciltl.experiments.stats import format_summary  # noqa: E402
+from sciltl.runtime.limits import MCTSSettings  # noqa: E402
 
 SPEC = ROOT / "examples" / "drone.sciltl"
-_BUILT: dict = {}
+BASELINE_PACKAGE = "sciltl_baseline"
+
+
+def _engine_module(pkg: str) -> ModuleType:
+    """The module holding ``MCTSEngine`` in package ``pkg`` (its place moved over time)."""
+    for name in (f"{pkg}.runtime.mcts.engine", f"{pkg}.runtime.mcts"):
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError:
+            continue
+        if hasattr(mod, "MCTSEngine"):
+            return mod
+    raise ImportError(f"no MCTSEngine in {pkg}.runtime.mcts(.engine)")
+
+
+class Pipeline:
+    """One package's way from the drone spec to an engine at the prior: its compiler, its
+    labeling, its initial product state and its ``MCTSEngine`` (the current package, or an
+    older checkout loaded beside it)."""
+
+    def __init__(self, pkg: str = "sciltl", spec: Path = SPEC,
+                 engine: ModuleType | None = None) -> None:
+        imp = importlib.import_module
+        self.pkg = pkg
+        self.spec = spec
+        self.compile_file = imp(f"{pkg}.compiler.frontend").compile_file
+        self.lower = imp(f"{pkg}.compiler.labeling").lower
+        self.compile_labeling = imp(f"{pkg}.runtime.labeling_eval").compile_labeling
+        self.initial_state = imp(f"{pkg}.runtime.product").initial_state
+        self.engine = engine or _engine_module(pkg)
+        self.built: dict = {}
+
+    def build(self, N: int, stay: bool = False, diag: bool = True):
+        """``(model, compiled labeling, dfa, compile seconds)`` of the drone from the spec."""
+        key = (N, stay, diag)
+        if key not in self.built:
+            t0 = time.perf_counter()
+            c = self.compile_file(self.spec, sets={"N": str(N), "STAY": str(stay).lower(),
+                                                   "DIAG": str(diag).lower()})
+            m = c.program.model
+            cl = self.compile_labeling(self.lower(c.abstraction), m.n_states)
+            self.built[key] = (m, cl, c.dfa, time.perf_counter() - t0)
+        return self.built[key]
+
+
+NOW = Pipeline()
+_BUILT = NOW.built
 
 
 def build(N: int, stay: bool = False, diag: bool = True):
-    """``(model, compiled labeling, dfa, compile seconds)`` of the drone from its spec file."""
-    key = (N, stay, diag)
-    if key not in _BUILT:
-        t0 = time.perf_counter()
-        c = compile_file(SPEC, sets={"N": str(N), "STAY": str(stay).lower(),
-                                     "DIAG": str(diag).lower()})
-        m = c.program.model
-        cl = compile_labeling(lower(c.abstraction), m.n_states)
-        _BUILT[key] = (m, cl, c.dfa, time.perf_counter() - t0)
-    return _BUILT[key]
+    """``(model, compiled labeling, dfa, compile seconds)`` of the drone, current package."""
+    return NOW.build(N, stay, diag)
 
 
 def embedded(N: int = 4, S: int = 65536):
     """The ``N``×``N`` drone with its states at the middle of ``S`` states, the others never
     reached (each loops to itself): the same beliefs, supports and trees in a model of ``S``
     states, to see what the number of states alone costs."""
-    import dataclasses
-
-    import numpy as np
-
     m, cl, d, _ = build(N)
     n, A = m.n_states, m.n_actions
     off = (S - n) // 2
@@ -93,30 +145,112 @@ def embedded(N: int = 4, S: int = 65536):
     return big, big_cl, d
 
 
-def load_engine_module(path: str):
-    """An older ``mcts.py`` loaded beside the current one (as ``sciltl.runtime.<stem>``)."""
-    name = "sciltl.runtime." + Path(path).stem
+_SCILTL_IMPORT = re.compile(r"\b(from|import)(\s+)sciltl\b")
+_SCILTL_NAME = re.compile(r"""(['"])sciltl(\.\w+)?(?=['".])""")
+
+
+def _rewriter(package: Path) -> Callable[[str], str]:
+    """A function that makes a module of the older package import ``sciltl_baseline`` where it
+    said ``sciltl``: in import statements, and in strings that name the package or one of its
+    modules (lazy imports, ``resources.files``), not in file names such as ``sciltl.lark``."""
+    mods = {f.stem for f in package.iterdir() if f.suffix == ".py" or (f / "__init__.py").is_file()}
+
+    def name(m: re.Match) -> str:
+        sub = m.group(2)
+        if sub is not None and sub[1:] not in mods:
+            return m.group(0)
+        return f"{m.group(1)}{BASELINE_PACKAGE}{sub or ''}"
+
+    def rewrite(text: str) -> str:
+        text = _SCILTL_IMPORT.sub(rf"\1\2{BASELINE_PACKAGE}", text)
+        return _SCILTL_NAME.sub(name, text)
+    return rewrite
+
+
+def _sync(src: Path, dest: Path, transform: Callable[[str], str] | None = None) -> None:
+    """Mirror the tree ``src`` at ``dest``, writing a file only when its content changes: the
+    untouched ones keep their times, which numba's cache index checks."""
+    keep = set()
+    for f in sorted(src.rglob("*")):
+        if "__pycache__" in f.parts or not f.is_file():
+            continue
+        rel = f.relative_to(src)
+        keep.add(rel)
+        out = dest / rel
+        data = f.read_bytes()
+        if transform is not None and f.suffix == ".py":
+            data = transform(data.decode("utf-8")).encode("utf-8")
+        if out.is_file() and out.read_bytes() == data:
+            continue
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_bytes(data)
+    for f in sorted(dest.rglob("*"), reverse=True):
+        if f.is_file() and "__pycache__" not in f.parts and f.relative_to(dest) not in keep:
+            f.unlink()
+
+
+def load_baseline_package(root: Path) -> str:
+    """Import an older checkout's ``sciltl`` package as ``sciltl_baseline`` (see the module
+    docstring); returns the package name."""
+    root = root.resolve()
+    if not (root / "sciltl" / "__init__.py").is_file():
+        raise SystemExit(f"--baseline {root}: no sciltl/__init__.py there (give the root of "
+                         "a checkout, or one engine .py file)")
+    tag = hashlib.sha1(str(root).encode()).hexdigest()[:12]
+    home = Path(tempfile.gettempdir()) / f"sciltl-bench-baseline-{tag}"
+    _sync(root / "sciltl", home / BASELINE_PACKAGE, _rewriter(root / "sciltl"))
+    if (root / "grammar").is_dir():      # the parser finds it beside the package
+        _sync(root / "grammar", home / "grammar")
+    stray = home / BASELINE_PACKAGE / "grammar"
+    if stray.exists() and not (root / "sciltl" / "grammar").exists():
+        shutil.rmtree(stray)
+    sys.path.insert(0, str(home))
+    importlib.import_module(BASELINE_PACKAGE)
+    return BASELINE_PACKAGE
+
+
+def load_engine_module(path: str) -> ModuleType:
+    """One engine module loaded beside the current one, as ``sciltl.runtime.mcts.<stem>``: its
+    imports must resolve in the current package."""
+    name = "sciltl.runtime.mcts." + Path(path).stem
     spec = importlib.util.spec_from_file_location(name, path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[name] = mod
-    spec.loader.exec_module(mod)
+    try:
+        spec.loader.exec_module(mod)
+    except ImportError as e:
+        raise SystemExit(f"--baseline {path}: {e}. Its imports do not resolve in the current "
+                         "package; give the root of its checkout instead") from None
     return mod
+
+
+def load_baseline(path: str) -> Pipeline:
+    """The pipeline of ``--baseline``: an older checkout's root, or one engine module."""
+    p = Path(path)
+    if p.is_dir():
+        pkg = load_baseline_package(p)
+        spec = p / "examples" / "drone.sciltl"
+        return Pipeline(pkg, spec if spec.is_file() else SPEC)
+    if p.suffix == ".py" and p.is_file():
+        return Pipeline(engine=load_engine_module(str(p)))
+    raise SystemExit(f"--baseline {path}: neither a checkout's root nor a .py file")
 
 
 def side_by_side(cases: dict, sims: int = 2000, depth: int = 20, reps: int = 7,
                  rollout: str = "uniform") -> dict:
-    """Simulations per second for each case ``name: (engine module, model, labeling, dfa)``
-    from its prior, repetitions interleaved so every case sees the same machine."""
+    """Simulations per second for each case ``name: (pipeline, model, labeling, dfa)`` from its
+    prior (the pipeline's engine and initial state), repetitions interleaved so every case sees
+    the same machine."""
     engines, roots = {}, {}
-    for k, (mod, m, cl, d) in cases.items():
-        x = initial_state(m, cl, d)
-        e = mod.MCTSEngine(m, cl, d, depth=depth, seed=0, rollout=rollout,
-                           capacity=2 * sims + 16)
+    for k, (pipe, m, cl, d) in cases.items():
+        x = pipe.initial_state(m, cl, d)
+        e = pipe.engine.MCTSEngine(m, cl, d, depth=depth, seed=0, rollout=rollout,
+                                   capacity=2 * sims + 16)
         e.reset(x.belief, x.q)
         e.search(200)    # warm-up: numba compile or cache load
         engines[k], roots[k] = e, x
-    cpu = {k: [] for k in cases}
-    wall = {k: [] for k in cases}
+    cpu: dict = {k: [] for k in cases}
+    wall: dict = {k: [] for k in cases}
     counts = {}
     for _ in range(reps):
         for k, e in engines.items():
@@ -138,14 +272,18 @@ def side_by_side(cases: dict, sims: int = 2000, depth: int = 20, reps: int = 7,
 
 
 def throughput(N: int, sims: int = 2000, depth: int = 20, reps: int = 7,
-               rollout: str = "uniform", modules: dict | None = None) -> dict:
-    """Simulations per second for each engine module on the ``N``×``N`` drone."""
-    modules = modules or {"now": mcts_now}
-    m, cl, d, _ = build(N)
-    out = side_by_side({k: (mod, m, cl, d) for k, mod in modules.items()}, sims, depth, reps,
-                       rollout)
+               rollout: str = "uniform", pipelines: dict | None = None) -> dict:
+    """Simulations per second for each pipeline's engine on its own ``N``×``N`` drone (the
+    current one under ``"now"``)."""
+    pipelines = pipelines or {"now": NOW}
+    cases = {k: (pipe, *pipe.build(N)[:3]) for k, pipe in pipelines.items()}
+    out = side_by_side(cases, sims, depth, reps, rollout)
+    m = cases["now"][1]
     out.update(N=N, states=m.n_states, support0=out["now"]["support0"], rollout=rollout,
                best=out["now"]["best"])
+    if "baseline" in out:
+        out["ratio"] = out["now"]["best"] / out["baseline"]["best"]
+        out["ratio_median"] = out["now"]["median"] / out["baseline"]["median"]
     return out
 
 
@@ -156,8 +294,11 @@ def main() -> None:
     ap.add_argument("--case-study", action="store_true")
     ap.add_argument("--reps", type=int, default=7)
     ap.add_argument("--baseline", type=str, default=None,
-                    help="an older mcts.py to time beside the current engine")
+                    help="an older checkout's root (or one engine .py file) to time beside "
+                         "the current engine")
     ap.add_argument("--greedy", action="store_true", help="also time the greedy rollout")
+    ap.add_argument("--throughput-only", action="store_true",
+                    help="the throughput table alone: no embedded case, POMCP or experiment")
     ap.add_argument("--no-peer", action="store_true")
     ap.add_argument("--json", type=str, default=None)
     args = ap.parse_args()
@@ -171,36 +312,42 @@ def main() -> None:
         f"{N}x{N} {_BUILT[(N, False, True)][3]:.2f} s" for N in (4, 8, 16)))
     out["compile_s"] = {N: _BUILT[(N, False, True)][3] for N in (4, 8, 16)}
 
-    modules = {"now": mcts_now}
+    pipelines = {"now": NOW}
     if args.baseline:
-        modules = {"baseline": load_engine_module(args.baseline), "now": mcts_now}
+        pipelines = {"baseline": load_baseline(args.baseline), "now": NOW}
+        base = pipelines["baseline"]
+        print(f"baseline: {args.baseline} ({base.engine.__name__}, drone from {base.spec})")
     print("\nsimulations per CPU second, one core, from the prior (2000 sims, d_max 20):")
     tp = {}
     for rollout in ("uniform", "greedy") if args.greedy else ("uniform",):
         for N in (4, 8, 16):
-            r = throughput(N, reps=args.reps, rollout=rollout, modules=modules)
+            r = throughput(N, reps=args.reps, rollout=rollout, pipelines=pipelines)
             tp[(rollout, N)] = r
             line = (f"  {rollout:8s} {N:2d}x{N:<2d} ({r['states']:6d} states, support "
                     f"{r['support0']:3d}): {r['now']['best']:10,.0f}  (median "
                     f"{r['now']['median']:,.0f}, wall {r['now']['wall_best']:,.0f})")
             if args.baseline:
-                b = r["baseline"]["best"]
-                line += (f"   baseline {b:,.0f}: x{r['now']['best'] / b:.2f}"
+                line += (f"   baseline {r['baseline']['best']:,.0f}: now/baseline "
+                         f"x{r['ratio']:.3f} (medians x{r['ratio_median']:.3f})"
                          f"{'' if r['same_tree'] else ' (trees differ)'}")
-            print(line)
-        base = tp[(rollout, 4)]["best"]
-        print(f"  {rollout:8s} ratios: 8x8/4x4 = {tp[(rollout, 8)]['best'] / base:.3f}, "
-              f"16x16/4x4 = {tp[(rollout, 16)]['best'] / base:.3f}")
+            print(line, flush=True)
+        base4 = tp[(rollout, 4)]["best"]
+        print(f"  {rollout:8s} ratios: 8x8/4x4 = {tp[(rollout, 8)]['best'] / base4:.3f}, "
+              f"16x16/4x4 = {tp[(rollout, 16)]['best'] / base4:.3f}")
+    out["throughput"] = list(tp.values())
+    if args.throughput_only:
+        if args.json:
+            Path(args.json).write_text(json.dumps(out, indent=1, default=str))
+        return
     # The number of states alone: the 4x4 drone inside a model of 65,536 states.
     m4, cl4, d4, _ = build(4)
-    both = side_by_side({"4x4": (mcts_now, m4, cl4, d4),
-                         "4x4 in 65536": (mcts_now, *embedded(4, 65536))}, reps=args.reps)
+    both = side_by_side({"4x4": (NOW, m4, cl4, d4),
+                         "4x4 in 65536": (NOW, *embedded(4, 65536))}, reps=args.reps)
     r4, rb = both["4x4"]["best"], both["4x4 in 65536"]["best"]
     print(f"  the 4x4 drone (256 states) inside 65,536 states (the rest unreachable), "
           f"side by side: {rb:,.0f} against {r4:,.0f}: ratio {rb / r4:.3f}"
           f"{'' if both['same_tree'] else ' (trees differ)'}")
     out["embedded"] = {"4x4": r4, "4x4_in_65536": rb, "same_tree": both["same_tree"]}
-    out["throughput"] = list(tp.values())
 
     import peer_pomcp
     if args.no_peer:

@@ -1,16 +1,20 @@
 """Closed-loop runs and experiment statistics."""
 from __future__ import annotations
 
+import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from drone_fixture import drone
-from sciltl.runtime.limits import MCTSSettings
-from sciltl.experiments.stats import binf_curve, format_summary, summarize, wilson_interval
-from sciltl.experiments.episodes import run_episode
+from sciltl.experiments.episodes import EpisodeResult, run_episode
 from sciltl.experiments.executors import run_experiment
+from sciltl.experiments.stats import binf_curve, format_summary, summarize, wilson_interval
+from sciltl.runtime.limits import MCTSSettings
+from sciltl.runtime.product import (ACCEPTED, OUTCOMES, STUCK, TIMEOUT, VIOLATED, Outcome,
+                                    outcome_of)
 
 FAST = MCTSSettings(sims=200, depth=12)
 
@@ -29,7 +33,8 @@ def test_episode_is_reproducible_and_consistent():
     r2 = run_episode(m, lab, d, FAST, seed=5, horizon=40)
     assert (r1.actions, r1.observations, r1.states, r1.binf, r1.values, r1.outcome) == \
         (r2.actions, r2.observations, r2.states, r2.binf, r2.values, r2.outcome)
-    assert r1.outcome in ("success", "violated", "timeout")
+    assert r1.outcome in (ACCEPTED, VIOLATED, TIMEOUT)
+    assert isinstance(r1.outcome, Outcome) and r1.outcome in OUTCOMES
     assert len(r1.actions) == r1.steps == len(r1.binf) - 1 == len(r1.states) - 1
     assert len(r1.decision_times) == r1.steps and all(s == 200 for s in r1.sims)
     assert r1.steps <= 40
@@ -41,8 +46,11 @@ def test_jobs_do_not_change_results():
     m, lab, d = drone(4)
     one = run_experiment(m, lab, d, FAST, runs=6, seed=3, horizon=30, jobs=1)
     two = run_experiment(m, lab, d, FAST, runs=6, seed=3, horizon=30, jobs=2)
-    key = lambda r: (r.index, r.outcome, r.steps, r.actions, r.observations, r.states, r.binf,
-                     r.values)
+
+    def key(r):
+        return (r.index, r.outcome, r.steps, r.actions, r.observations, r.states, r.binf,
+                r.values)
+
     assert [key(r) for r in one.results] == [key(r) for r in two.results]
     assert len({tuple(r.states[:1] + r.actions) for r in one.results}) > 1   # runs differ
 
@@ -56,7 +64,7 @@ def test_summary_and_table():
     lo, hi = s["wilson95"]
     assert lo <= s["success_rate"] <= hi
     if s["successes"] > 1:
-        steps = [r.steps for r in ex.results if r.outcome == "success"]
+        steps = [r.steps for r in ex.results if r.outcome == ACCEPTED]
         assert s["steps_success_mean"] == pytest.approx(np.mean(steps))
     text = format_summary(s, title="drone 4x4")
     assert "successes" in text and "failures: violated" in text and "drone 4x4" in text
@@ -66,15 +74,35 @@ def test_summary_and_table():
 
 
 def test_summary_of_handmade_results():
-    from sciltl.experiments.episodes import EpisodeResult
+    # Plain words (as read back from JSON) count like the constants.
     rs = [EpisodeResult(0, i, o, st, decision_times=[0.01] * st, sims=[100] * st)
-          for i, (o, st) in enumerate([("success", 10), ("success", 20), ("violated", 3),
+          for i, (o, st) in enumerate([(ACCEPTED, 10), ("accepted", 20), (VIOLATED, 3),
                                        ("timeout", 100)])]
     s = summarize(rs)
     assert s["successes"] == 2 and s["steps_success_mean"] == 15
     assert s["steps_success_std"] == pytest.approx(math.sqrt(50))
     assert s["failures"] == {"violated": 1, "stuck": 0, "timeout": 1}
     assert s["sims_per_second"] == pytest.approx(10000)
+
+
+def test_one_vocabulary_of_outcomes():
+    """accepted / violated / stuck / timeout (running while in flight), plain words in JSON;
+    the legacy words map on read and nothing else does."""
+    assert [str(o) for o in OUTCOMES] == ["accepted", "violated", "stuck", "timeout"]
+    assert ACCEPTED == "accepted" and json.dumps({VIOLATED: STUCK}) == '{"violated": "stuck"}'
+    assert outcome_of("success") is ACCEPTED and outcome_of("trap") is VIOLATED
+    assert outcome_of("timeout") is TIMEOUT and outcome_of("running") is Outcome.RUNNING
+    with pytest.raises(ValueError, match="unknown run outcome 'won'"):
+        outcome_of("won")
+
+
+def test_a_stuck_start_is_stuck():
+    """No action is available anywhere in the initial belief: the run is stuck at once."""
+    m, lab, d = drone(4)
+    m = replace(m, available=np.zeros((m.n_actions, m.n_states), dtype=bool))
+    r = run_episode(m, lab, d, FAST, seed=0, horizon=10)
+    assert r.outcome == STUCK and r.steps == 0
+    assert summarize([r])["failures"] == {"violated": 0, "stuck": 1, "timeout": 0}
 
 
 @pytest.mark.slow

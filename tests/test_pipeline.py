@@ -33,7 +33,10 @@ def test_compiled_drone_equals_the_hand_built_one(stay, diag):
     ref, ref_lab, ref_dfa = drone(4, target_stays=stay, view="3x3" if diag else "plus")
     assert m.n_states == ref.n_states and m.n_obs == ref.n_obs
     # Match states by their variable values and observations by name.
-    key = lambda mod, s: tuple(mod.domains[v][mod.values[s, v]] for v in range(len(mod.var_names)))
+
+    def key(mod, s):
+        return tuple(mod.domains[v][mod.values[s, v]] for v in range(len(mod.var_names)))
+
     perm = {key(ref, s): s for s in range(ref.n_states)}
     to_ref = np.array([perm[key(m, s)] for s in range(m.n_states)])
     obs = [list(ref.observations).index(o) for o in m.observations]
@@ -82,7 +85,9 @@ def test_synth_end_to_end(tmp_path, capsys):
     assert doc["summary"]["runs"] == 4 and len(doc["runs"]) == 4
     r = doc["runs"][0]
     assert {"seed", "steps", "outcome", "actions", "binf"} <= r.keys()
-    assert r["outcome"] in ("success", "violated", "timeout", "stuck")
+    assert r["outcome"] in ("accepted", "violated", "timeout", "stuck")
+    assert set(doc["summary"]["failures"]) == {"violated", "stuck", "timeout"}
+    assert doc["summary"]["successes"] == sum(x["outcome"] == "accepted" for x in doc["runs"])
     assert len(r["binf"]) == r["steps"] + 1 and len(r["actions"]) == r["steps"]
     assert fig.stat().st_size > 1000
 
@@ -106,10 +111,34 @@ def test_run_reads_observations_and_rejects_unknown_ones(monkeypatch, capsys):
     out = capsys.readouterr()
     acts = out.out.split()
     assert acts[:2] == ["listen", "listen"] and acts[2] == "open_right"
-    assert "accepted" in out.err
+    assert "sciltlc run: accepted: the spec is satisfied after 3 steps" in out.err
     monkeypatch.setattr("sys.stdin", io.StringIO("meow\n"))
     assert main(["run", str(EXAMPLES / "tiger.sciltl"), "--sims", "50"]) == 1
     assert "unknown observation `meow`" in capsys.readouterr().err
+
+
+# One action, and the spec's trap right after it: ``one`` becomes true before ``zero & one``.
+DOOMED = """pomdp m { var x : 0..1 = 0; action go { x' = 1; } observations o;
+  observe { otherwise => o; } }
+pred zero := P(x == 0) >= 1;
+pred one := P(x == 1) >= 1;
+spec s := !one U (zero & one);
+"""
+
+
+def test_run_ends_in_the_outcome_words(tmp_path, monkeypatch, capsys):
+    """The run command's last line starts with the outcome: violated, timeout (accepted above)."""
+    import io
+    f = tmp_path / "doomed.sciltl"
+    f.write_text(DOOMED)
+    monkeypatch.setattr("sys.stdin", io.StringIO("o\n"))
+    assert main(["run", str(f), "--sims", "10", "--depth", "3"]) == 0
+    err = capsys.readouterr().err
+    assert "sciltlc run: violated: the spec can no longer be satisfied after 1 steps" in err
+    monkeypatch.setattr("sys.stdin", io.StringIO("hear_left\n"))
+    assert main(["run", str(EXAMPLES / "tiger.sciltl"), "--sims", "50", "--horizon", "1"]) == 0
+    assert "sciltlc run: timeout: stopped at the horizon after 1 steps" in \
+        capsys.readouterr().err
 
 
 def test_run_rejects_an_impossible_observation(tmp_path, monkeypatch, capsys):

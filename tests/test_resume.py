@@ -16,10 +16,11 @@ import pytest
 from conftest import EXAMPLES
 from sciltl.compiler.frontend import compile_file
 from sciltl.compiler.labeling import lower
-from sciltl.runtime.limits import MCTSSettings
 from sciltl.experiments.episodes import EpisodeResult
 from sciltl.experiments.executors import run_experiment
 from sciltl.experiments.store import RunStore, read_episodes
+from sciltl.runtime.limits import MCTSSettings
+from sciltl.runtime.product import ACCEPTED, VIOLATED
 
 DRONE = str(EXAMPLES / "drone.sciltl")
 # Slow enough per episode (~0.3 s) that a kill lands in the middle of the run.
@@ -189,3 +190,40 @@ def test_a_worker_killed_mid_run_has_its_episodes_rerun_once(tmp_path, reference
     _, err = proc.communicate(timeout=180)
     assert proc.returncode == 0, err.decode()
     _check_same(out, reference)
+
+
+def test_a_folder_written_with_the_legacy_word_success_resumes(tmp_path, reference, capsys):
+    """Run folders written before the one vocabulary say ``"outcome": "success"``: they read
+    back as ``accepted`` (and ``trap`` as ``violated``), and resume to the same summary."""
+    from sciltl.cli import build_parser, main
+    from sciltl.cli.synth import run_settings
+
+    ref_results, ref_summary = reference
+    assert any(r.outcome == ACCEPTED for r in ref_results[:5])
+    out = tmp_path / "run"
+    store = RunStore(out)
+    store.create(run_settings(build_parser().parse_args(ARGS), compile_file(DRONE)))
+    store.close()
+    legacy = {ACCEPTED: "success"}
+    with open(out / "episodes.jsonl", "w", encoding="utf-8") as fh:
+        for r in ref_results[:5]:
+            d = r.as_dict()
+            d["outcome"] = legacy.get(r.outcome, str(r.outcome))
+            fh.write(json.dumps(d) + "\n")
+    assert b'"outcome": "success"' in (out / "episodes.jsonl").read_bytes()
+    done, _, bad = read_episodes(out / "episodes.jsonl")
+    assert bad == 0 and [_key(done[i]) for i in range(5)] == [_key(r) for r in ref_results[:5]]
+    assert main(ARGS + ["--resume", str(out)]) == 0
+    assert f"successes           {ref_summary['successes']} " in capsys.readouterr().out
+    _check_same(out, reference)
+
+
+def test_outcome_words_on_read(tmp_path, reference):
+    """``trap`` maps to ``violated``; a word outside the vocabulary is a bad record."""
+    r = reference[0][0]
+    path = tmp_path / "episodes.jsonl"
+    lines = [dict(r.as_dict(), index=0, outcome="trap"), dict(r.as_dict(), index=1,
+                                                              outcome="won")]
+    path.write_text("".join(json.dumps(d) + "\n" for d in lines))
+    done, _, bad = read_episodes(path)
+    assert sorted(done) == [0] and done[0].outcome == VIOLATED and bad == 1

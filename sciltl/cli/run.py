@@ -7,6 +7,12 @@ import sys
 from sciltl.cli.common import add_common, add_planner, compile_spec
 from sciltl.errors import SciltlError
 from sciltl.runtime.controller import Controller
+from sciltl.runtime.product import ACCEPTED, TIMEOUT, VIOLATED
+
+# The last line on standard error, per outcome (the word first, as everywhere else).
+_ENDINGS = {ACCEPTED: "the spec is satisfied", VIOLATED: "the spec can no longer be satisfied",
+            TIMEOUT: "stopped at the horizon"}
+
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Online control: print an action, read the observation, repeat until done."""
@@ -34,9 +40,8 @@ def cmd_run(args: argparse.Namespace) -> int:
                               f"{', '.join(m.observations)})")
         ctl.observe(a, obs)
         step += 1
-    status = {"accepted": "accepted: the spec is satisfied", "trap": "violated: the spec can "
-              "no longer be satisfied"}.get(ctl.status, f"stopped at the horizon ({step} steps)")
-    print(f"sciltlc run: {status} after {step} steps", file=sys.stderr)
+    outcome = ctl.status if ctl.done else TIMEOUT
+    print(f"sciltlc run: {outcome}: {_ENDINGS[outcome]} after {step} steps", file=sys.stderr)
     return 0
 
 

@@ -10,22 +10,27 @@ import time
 
 from sciltl.cli.common import (Terminated, add_common, add_planner, compile_spec, on_sigterm,
                                parse_sets, settings_of, usage)
+from sciltl.compiler.frontend import CompiledSpec
+from sciltl.core.model import Model
 from sciltl.experiments.distributed import parse_scheduler
+from sciltl.experiments.episodes import EpisodeResult
 from sciltl.experiments.executors import ExperimentResult, iter_episodes
 from sciltl.experiments.figures import plot_figure1
 from sciltl.experiments.stats import format_summary
 from sciltl.experiments.store import RunStore, write_json_atomic
 from sciltl.runtime.labeling_eval import compile_labeling
+from sciltl.runtime.product import ACCEPTED
 
 class _Progress:
     """A one-line progress bar on standard error (only on a terminal)."""
-    def __init__(self, total: int, enabled: bool, start: int = 0):
+
+    def __init__(self, total: int, enabled: bool, start: int = 0) -> None:
         self.total, self.enabled, self.start = total, enabled, start
         self.t0 = time.perf_counter()
         self.ok = 0
 
-    def __call__(self, done: int, result) -> None:
-        self.ok += result.outcome == "success"
+    def __call__(self, done: int, result: EpisodeResult) -> None:
+        self.ok += result.outcome == ACCEPTED
         if not self.enabled:
             return
         width = 30
@@ -40,7 +45,6 @@ class _Progress:
 
 
 def _file_digest(path: str | None) -> str | None:
-
     if path is None:
         return None
     try:
@@ -50,7 +54,7 @@ def _file_digest(path: str | None) -> str | None:
         return None
 
 
-def run_settings(args: argparse.Namespace, c) -> dict:
+def run_settings(args: argparse.Namespace, c: CompiledSpec) -> dict:
     """What decides a run's results (stored in ``--out DIR``; ``--resume`` must match it).
     How the runs are spread (``--jobs``, ``--scheduler``) is not part of it."""
     return {"file": os.path.abspath(args.file), "file_sha256": _file_digest(args.file),
@@ -62,8 +66,7 @@ def run_settings(args: argparse.Namespace, c) -> dict:
 
 
 def cmd_synth(args: argparse.Namespace) -> int:
-
-
+    """Closed-loop runs with statistics; ``--out``/``--resume`` keep them in a run folder."""
     for name in ("runs", "horizon", "sims", "depth", "jobs"):
         if getattr(args, name) < 1:
             raise usage(f"--{name} must be at least 1")
@@ -96,7 +99,7 @@ def cmd_synth(args: argparse.Namespace) -> int:
 
     progress = _Progress(args.runs, not quiet, start=len(results))
     for r in sorted(results.values(), key=lambda r: r.index):   # the bar counts them too
-        progress.ok += r.outcome == "success"
+        progress.ok += r.outcome == ACCEPTED
     code = 0
     t0 = time.perf_counter()
     old_term = signal.signal(signal.SIGTERM, on_sigterm)
@@ -154,8 +157,8 @@ def cmd_synth(args: argparse.Namespace) -> int:
     return 0
 
 
-def _run_record(r, model) -> dict:
-    return {"index": r.index, "seed": r.seed, "outcome": r.outcome, "steps": r.steps,
+def _run_record(r: EpisodeResult, model: Model) -> dict:
+    return {"index": r.index, "seed": r.seed, "outcome": str(r.outcome), "steps": r.steps,
             "actions": [model.actions[a] for a in r.actions],
             "observations": [model.observations[o] for o in r.observations],
             "binf": r.binf, "decision_times": r.decision_times, "values": r.values}

@@ -2,8 +2,9 @@
 
 A run draws the hidden state from ``s_init``, then repeats: the controller searches and acts,
 the model samples ``s' ~ T(s, a, ·)`` and ``o ~ O(a, s', ·)``, the controller updates its
-exact belief and DFA state. It ends in ``success`` (acceptance), ``violated`` (the DFA's trap),
-``stuck`` (no action allowed in every state of the belief) or ``timeout`` (``horizon`` actions).
+exact belief and DFA state. It ends in one of ``OUTCOMES`` (``sciltl.runtime.product``):
+``accepted`` (acceptance), ``violated`` (the DFA's trap), ``stuck`` (no action allowed in every
+state of the belief) or ``timeout`` (``horizon`` actions).
 
 Run ``i`` of an experiment with seed ``seed`` takes its random streams from
 ``SeedSequence(seed, spawn_key=(i, 0))`` (environment) and ``(i, 1)`` (MCTS), so runs are
@@ -17,22 +18,25 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from sciltl.errors import SciltlError
 from sciltl.core.dfa import DFA
-from sciltl.runtime.controller import Controller
-from sciltl.runtime.limits import MCTSSettings
-from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
 from sciltl.core.labels import Labeling
 from sciltl.core.model import Model
+from sciltl.errors import SciltlError
+from sciltl.runtime.controller import Controller
+from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
+from sciltl.runtime.limits import MCTSSettings
+from sciltl.runtime.product import OUTCOMES, STUCK, TIMEOUT, Outcome
 
-OUTCOMES = ("success", "violated", "stuck", "timeout")
+__all__ = ["OUTCOMES", "EpisodeResult", "run_episode", "warm_up"]
 
 
 @dataclass
 class EpisodeResult:
+    """One closed-loop run: how it ended and what happened at every step."""
+
     seed: int
     index: int | None
-    outcome: str                    # one of OUTCOMES
+    outcome: Outcome                # one of OUTCOMES
     steps: int                      # actions taken
     actions: list[int] = field(default_factory=list)
     observations: list[int] = field(default_factory=list)
@@ -43,6 +47,7 @@ class EpisodeResult:
     sims: list[int] = field(default_factory=list)          # simulations at each decision
 
     def as_dict(self) -> dict:
+        """The run as plain data (the outcome is a ``str``)."""
         return asdict(self)
 
 
@@ -75,7 +80,7 @@ def run_episode(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
     env, planner_seed = _streams(seed, index)
     s = int(env.choice(model.n_states, p=model.init / model.init.sum()))
     ctl = Controller.from_settings(model, cl, dfa, settings, seed=planner_seed)
-    res = EpisodeResult(seed=int(seed), index=index, outcome="timeout", steps=0,
+    res = EpisodeResult(seed=int(seed), index=index, outcome=TIMEOUT, steps=0,
                         states=[s], binf=[ctl.belief.max_prob()])
     for _ in range(horizon):
         if ctl.done:
@@ -84,7 +89,7 @@ def run_episode(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
         try:
             a = ctl.act()
         except SciltlError:
-            res.outcome = "stuck"
+            res.outcome = STUCK
             return res
         res.decision_times.append(time.perf_counter() - t0)
         res.values.append(ctl.value)
@@ -96,17 +101,9 @@ def run_episode(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
         res.states.append(s)
         res.binf.append(ctl.belief.max_prob())
         res.steps += 1
-    if ctl.status == "accepted":
-        res.outcome = "success"
-    elif ctl.status == "trap":
-        res.outcome = "violated"
+    if ctl.done:
+        res.outcome = ctl.status         # accepted or violated
     return res
-
-
-# -- limits -----------------------------------------------------------------------------------
-
-
-# -- experiments ------------------------------------------------------------------------------
 
 
 def warm_up(model: Model, cl: CompiledLabeling, dfa: DFA, settings: MCTSSettings) -> None:
@@ -119,8 +116,3 @@ def warm_up(model: Model, cl: CompiledLabeling, dfa: DFA, settings: MCTSSettings
             ctl.act()
         except SciltlError:
             pass   # a stuck prior belief: run_episode reports it
-
-
-# -- statistics -------------------------------------------------------------------------------
-
-

@@ -1,4 +1,5 @@
-"""The paper's Figure 1 from a synthesis experiment: steps of successful runs, and ‖b‖∞ over time."""
+"""The paper's Figure 1 from a synthesis experiment: steps of the successful (accepted) runs, and
+‖b‖∞ over time."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -8,18 +9,20 @@ import numpy as np
 from sciltl.errors import SciltlError
 from sciltl.experiments.episodes import EpisodeResult
 from sciltl.experiments.stats import binf_curve
+from sciltl.runtime.product import ACCEPTED
 
 
 def plot_figure1(results: list[EpisodeResult], path: str | Path, title: str = "") -> None:
     """Left: histogram of the steps of successful runs. Right: mean ‖b‖∞ over time over the
     successful runs, each held at its value once above 0.9 (as in the paper)."""
     try:
+        # Lazy: matplotlib takes a second to import and only --plot needs it.
         import matplotlib
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:
         raise SciltlError("--plot needs matplotlib: pip install 'sciltl[plot]'") from None
-    steps = [r.steps for r in results if r.outcome == "success"]
+    steps = [r.steps for r in results if r.outcome == ACCEPTED]
     curve = binf_curve(results, 0.9)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.4))
     if steps:

@@ -1,11 +1,15 @@
-"""Statistics over a synthesis experiment's runs: success rate, Wilson interval, the summary."""
+"""Statistics over a synthesis experiment's runs: success rate, Wilson interval, the summary.
+
+A success is an ``accepted`` run (``sciltl.runtime.product.Outcome``): the summary counts them as
+``successes`` and lists the other outcomes as ``failures`` by cause."""
 from __future__ import annotations
 
 import math
 
 import numpy as np
 
-from sciltl.experiments.episodes import OUTCOMES, EpisodeResult
+from sciltl.experiments.episodes import EpisodeResult
+from sciltl.runtime.product import ACCEPTED, OUTCOMES
 
 
 def wilson_interval(k: int, n: int, z: float = 1.959963984540054) -> tuple[float, float]:
@@ -23,7 +27,7 @@ def binf_curve(results: list[EpisodeResult], threshold: float = 0.9,
                only_success: bool = True) -> np.ndarray:
     """Mean ``‖b_t‖∞`` over runs at each ``t``, each run's value held once it passes
     ``threshold`` and held at its last value after the run ends (the paper's Figure 1)."""
-    rs = [r for r in results if r.outcome == "success" or not only_success]
+    rs = [r for r in results if r.outcome == ACCEPTED or not only_success]
     if not rs:
         return np.zeros(0)
     T = max(len(r.binf) for r in rs)
@@ -42,7 +46,7 @@ def summarize(results: list[EpisodeResult]) -> dict:
     """Success rate with its 95% Wilson interval, steps of successful runs, failures by cause,
     time per decision and simulation throughput."""
     n = len(results)
-    succ = [r for r in results if r.outcome == "success"]
+    succ = [r for r in results if r.outcome == ACCEPTED]
     k = len(succ)
     steps = np.array([r.steps for r in succ], dtype=float)
     times = np.array([t for r in results for t in r.decision_times], dtype=float)
@@ -56,7 +60,9 @@ def summarize(results: list[EpisodeResult]) -> dict:
         "steps_success_mean": float(steps.mean()) if k else float("nan"),
         "steps_success_std": float(steps.std(ddof=1)) if k > 1 else float("nan"),
         "steps_success": [int(x) for x in steps],
-        "failures": {c: sum(r.outcome == c for r in results) for c in OUTCOMES[1:]},
+        # Plain str keys: the summary is data, written as JSON and read back as such.
+        "failures": {str(c): sum(r.outcome == c for r in results) for c in OUTCOMES
+                     if c != ACCEPTED},
         "decisions": int(times.size),
         "decision_time_mean": float(times.mean()) if times.size else float("nan"),
         "decision_time_median": float(np.median(times)) if times.size else float("nan"),

@@ -10,6 +10,8 @@ Reading tolerates what a crash leaves: a torn (unterminated or unparsable) line 
 its episode is run again, and an index seen twice counts once (a worker that died after
 writing, or Dask rerunning a task). Floats are written with ``repr`` (what ``json`` does), so
 they read back bit for bit and a resumed run ends with the same summary as an uninterrupted one.
+Outcomes are read through ``product.outcome_of``, so a folder written before the vocabulary was
+one (``"outcome": "success"``) resumes as ``accepted``.
 """
 from __future__ import annotations
 
@@ -22,6 +24,7 @@ from typing import Any, IO
 
 from sciltl.errors import SciltlError
 from sciltl.experiments.episodes import EpisodeResult
+from sciltl.runtime.product import outcome_of
 
 SETTINGS = "settings.json"
 EPISODES = "episodes.jsonl"
@@ -59,9 +62,10 @@ def write_json_atomic(path: str | os.PathLike, doc: Any) -> None:
 
 def _episode_from(d: dict) -> EpisodeResult:
     if not isinstance(d, dict) or not isinstance(d.get("index"), int) \
-            or d.get("outcome") is None or not _FIELDS <= d.keys():
+            or not isinstance(d.get("outcome"), str) or not _FIELDS <= d.keys():
         raise ValueError("not an episode record")
-    return EpisodeResult(**{k: d[k] for k in _FIELDS})
+    return EpisodeResult(**{k: d[k] for k in _FIELDS if k != "outcome"},
+                         outcome=outcome_of(d["outcome"]))
 
 
 def read_episodes(path: str | os.PathLike) -> tuple[dict[int, EpisodeResult], int, int]:

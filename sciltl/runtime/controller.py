@@ -5,24 +5,24 @@
         a = ctl.act()                       # action index; ctl.model.actions[a] is its name
         o = environment.step(a)             # an observation index or name
         ctl.observe(a, o)                   # exact belief update, DFA step
-    ctl.status                              # 'accepted' or 'trap'
+    ctl.status                              # 'accepted' or 'violated' (product.Outcome)
 
 The numba engine (``sciltl.runtime.mcts.engine``) is imported on first use, so importing this module
 stays cheap for commands that never plan.
 """
 from __future__ import annotations
 
-
 import numpy as np
 
-from sciltl.errors import SciltlError
 from sciltl.core.dfa import DFA
-from sciltl.runtime.belief import SparseBelief, _action_index, _obs_index
-from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
 from sciltl.core.labels import Labeling
 from sciltl.core.model import Model
+from sciltl.errors import SciltlError
+from sciltl.runtime.belief import SparseBelief, _action_index, _obs_index
+from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
 from sciltl.runtime.limits import MCTSSettings
-from sciltl.runtime.product import RUNNING, ProductState, check_compatible, initial_state, step
+from sciltl.runtime.product import (RUNNING, Outcome, ProductState, check_compatible,
+                                    initial_state, step)
 
 
 class Controller:
@@ -32,7 +32,8 @@ class Controller:
                  sims: int = 2000, depth: int = 20, c: float = 1.0, rollout: str = "uniform",
                  reuse: bool = False, seed: int = 0, time_budget: float | None = None,
                  greedy_eps: float = 0.25) -> None:
-        from sciltl.runtime.mcts import engine as mcts  # numba: only when a controller is really made
+        # numba compiles on import: only when a controller is really made, not at start-up.
+        from sciltl.runtime.mcts import engine as mcts
 
         self.model = model
         self.cl = labeling if isinstance(labeling, CompiledLabeling) \
@@ -54,6 +55,7 @@ class Controller:
     @classmethod
     def from_settings(cls, model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
                       settings: MCTSSettings, seed: int = 0) -> "Controller":
+        """A controller with the search settings ``settings``."""
         s = settings
         return cls(model, labeling, dfa, sims=s.sims, depth=s.depth, c=s.c, rollout=s.rollout,
                    reuse=s.reuse, seed=seed, time_budget=s.time_budget, greedy_eps=s.greedy_eps)
@@ -70,12 +72,15 @@ class Controller:
         return self._x.q
 
     @property
-    def status(self) -> str:
-        """'running', 'accepted' (objective met) or 'trap' (objective violated)."""
+    def status(self) -> Outcome:
+        """'running', 'accepted' (objective met) or 'violated' (the DFA's trap: it can no
+        longer be met). ``stuck`` and ``timeout`` are for the loop that drives the controller:
+        ``act`` raises ``SciltlError`` when no action is available."""
         return self._x.status
 
     @property
     def done(self) -> bool:
+        """Whether the run has stopped (accepted or violated)."""
         return self._x.status != RUNNING
 
     @property
@@ -84,9 +89,11 @@ class Controller:
         return self._value
 
     def action_values(self) -> np.ndarray:
+        """The root's action value estimates of the last search."""
         return self.engine.action_values()
 
     def action_counts(self) -> np.ndarray:
+        """The root's visit counts per action of the last search."""
         return self.engine.action_counts()
 
     # -- acting ----------------------------------------------------------------------------
@@ -105,9 +112,10 @@ class Controller:
         return a
 
     def act_name(self) -> str:
+        """``act``, as the action's name."""
         return self.model.actions[self.act()]
 
-    def observe(self, action: int | str, observation: int | str) -> str:
+    def observe(self, action: int | str, observation: int | str) -> Outcome:
         """Advance the belief and the DFA by a real ``(action, observation)``; returns the
         status. An observation impossible under the model raises ``SciltlError`` naming it."""
         if self.done:

@@ -39,12 +39,15 @@ class ExtremeAtom:
 
 
 AtomT = Union[LinearAtom, ExtremeAtom]
-# A proposition over atoms: ('atom', i) | ('const', bool) | ('not', e) | ('and', (e, ...)) | ('or', (e, ...))
+# A proposition over atoms: ('atom', i) | ('const', bool) | ('not', e) | ('and', (e, ...))
+# | ('or', (e, ...)).
 PropExpr = tuple
 
 
 @dataclass
 class Labeling:
+    """The propositions of a spec as atoms over a model's states (SEMANTICS §4)."""
+
     atoms: list[AtomT]
     props: list[PropExpr]          # in the order of the DFA's props
     prop_names: list[str]
@@ -52,8 +55,13 @@ class Labeling:
     eps: float = DEFAULT_EPS
 
 
-def holds(op: str, value: float, c: float, eps: float = DEFAULT_EPS) -> bool:
-    """SEMANTICS §4: non-strict comparisons get ``eps`` of slack, strict ones need ``eps`` margin."""
+def holds(op: str, value: float | np.ndarray, c: float,
+          eps: float = DEFAULT_EPS) -> bool | np.ndarray:
+    """SEMANTICS §4: non-strict comparisons get ``eps`` of slack, strict ones need ``eps`` margin.
+
+    ``value`` may be a number or an array (then the result is a boolean array of its shape);
+    this is the one implementation of the rule outside the compiled MCTS kernels. Raises
+    ``ValueError`` for an unknown ``op``."""
     if op == ">=":
         return value >= c - eps
     if op == ">":

@@ -9,6 +9,10 @@ atoms' index sets.
 Extreme atoms need care about states outside the support: they have probability 0, so
 ``max_{s in idx} b[s]`` is at least 0 (and ``min`` is 0) whenever some state of ``idx`` is not
 in the support. The count of support states inside ``idx`` tells.
+
+The numpy path has one implementation, over a batch of beliefs (``batch_letters``: the exact
+solver labels every child of a layer at once); one belief is a batch of one (``letter``), so
+both give the same bits. The comparisons are those of ``sciltl.core.labels.holds``.
 """
 from __future__ import annotations
 
@@ -16,8 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sciltl.runtime.belief import SparseBelief
 from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom, PropExpr, holds
+from sciltl.runtime.belief import SparseBelief
 
 # Comparison and atom-kind codes shared with the compiled engine.
 OP_CODES = {">": 0, ">=": 1, "<": 2, "<=": 3}
@@ -57,25 +61,30 @@ def flatten_prop(expr: PropExpr, n_atoms: int | None = None) -> tuple[list[int],
     ops: list[int] = []
     args: list[int] = []
 
+    def emit(op: int, arg: int) -> None:
+        ops.append(op)
+        args.append(arg)
+
     def go(e: PropExpr) -> None:
         tag = e[0]
         if tag == "atom":
             i = int(e[1])
             if n_atoms is not None and not 0 <= i < n_atoms:
                 raise ValueError(f"proposition refers to atom {i}, but there are {n_atoms}")
-            ops.append(P_ATOM); args.append(i)
+            emit(P_ATOM, i)
         elif tag == "const":
-            ops.append(P_CONST); args.append(1 if e[1] else 0)
+            emit(P_CONST, 1 if e[1] else 0)
         elif tag == "not":
-            go(e[1]); ops.append(P_NOT); args.append(0)
+            go(e[1])
+            emit(P_NOT, 0)
         elif tag in ("and", "or"):
             kids = tuple(e[1])
             if not kids:   # empty conjunction is true, empty disjunction false
-                ops.append(P_CONST); args.append(1 if tag == "and" else 0)
+                emit(P_CONST, 1 if tag == "and" else 0)
                 return
             for k in kids:
                 go(k)
-            ops.append(P_AND if tag == "and" else P_OR); args.append(len(kids))
+            emit(P_AND if tag == "and" else P_OR, len(kids))
         else:
             raise ValueError(f"unknown proposition node {tag!r}")
 
@@ -167,60 +176,114 @@ def compile_labeling(labeling: Labeling, n_states: int) -> CompiledLabeling:
 _OPS = {v: k for k, v in OP_CODES.items()}
 
 
+def _entries(cl: CompiledLabeling, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """For every support entry, its inverted-index entries: ``(offsets, lens)``."""
+    starts = cl.inv_ptr[idx]
+    lens = cl.inv_ptr[idx + 1] - starts
+    total = int(lens.sum())
+    # Positions of every entry of every support state, without a Python loop.
+    offs = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(total)
+    return offs, lens
+
+
+def batch_atom_values(cl: CompiledLabeling, ptr: np.ndarray, idx: np.ndarray,
+                      p: np.ndarray) -> np.ndarray:
+    """``(C, n_atoms)``: the value of every atom's left-hand side (``p·b``, or the max/min) on
+    each of ``C`` beliefs; belief ``c`` is ``idx[ptr[c]:ptr[c+1]], p[same]``.
+
+    Linear values are sums in the order of the support (``bincount`` adds its weights in input
+    order), so a belief gets the same bits alone as inside a batch."""
+    C = ptr.shape[0] - 1
+    n_at = cl.n_atoms
+    if C == 0 or n_at == 0:
+        return np.zeros((C, n_at))
+    offs, lens = _entries(cl, idx)
+    ent_belief = np.repeat(np.arange(C, dtype=np.int64), np.diff(ptr))
+    key = np.repeat(ent_belief, lens) * n_at + cl.inv_atom[offs].astype(np.int64)
+    e_val = np.repeat(p, lens)
+    kinds = cl.atom_kind
+    flat = np.zeros(C * n_at)
+    if np.any(kinds == KIND_LINEAR):
+        flat = np.bincount(key, weights=e_val * cl.inv_coef[offs], minlength=C * n_at)
+    if np.any(kinds == KIND_MAX):
+        # Probabilities are positive, so starting from 0 also gives the 0 of the states of the
+        # atom's set outside the support (and of an empty set).
+        mx = np.zeros(C * n_at)
+        np.maximum.at(mx, key, e_val)
+        sel = np.tile(kinds == KIND_MAX, C)
+        flat[sel] = mx[sel]
+    if np.any(kinds == KIND_MIN):
+        mn = np.full(C * n_at, np.inf)
+        np.minimum.at(mn, key, e_val)
+        cnt = np.bincount(key, minlength=C * n_at)
+        size = np.tile(cl.atom_size, C)
+        mn[(cnt < size) | (cnt == 0)] = 0.0   # a state of the set has probability 0
+        sel = np.tile(kinds == KIND_MIN, C)
+        flat[sel] = mn[sel]
+    return flat.reshape(C, n_at)
+
+
+def batch_atom_truths(cl: CompiledLabeling, values: np.ndarray) -> np.ndarray:
+    """``(C, n_atoms)``: which atoms hold, from their values (the rule of ``holds``)."""
+    truth = np.empty(values.shape, dtype=bool)
+    for i in range(cl.n_atoms):
+        truth[:, i] = holds(_OPS[int(cl.atom_op[i])], values[:, i], float(cl.atom_c[i]), cl.eps)
+    return truth
+
+
+def batch_programs(cl: CompiledLabeling, truths: np.ndarray) -> np.ndarray:
+    """``(C, n_props)``: proposition truths from atom truths, by running the postfix programs
+    on every row at once."""
+    C = truths.shape[0]
+    out = np.zeros((C, cl.n_props), dtype=bool)
+    for pi in range(cl.n_props):
+        stack: list[np.ndarray] = []
+        for k in range(int(cl.prop_start[pi]), int(cl.prop_start[pi + 1])):
+            o, arg = int(cl.prog_op[k]), int(cl.prog_arg[k])
+            if o == P_ATOM:
+                stack.append(truths[:, arg])
+            elif o == P_CONST:
+                stack.append(np.full(C, bool(arg)))
+            elif o == P_NOT:
+                stack.append(~stack.pop())
+            else:
+                args = stack[-arg:]
+                del stack[-arg:]
+                r = args[0].copy()
+                for x in args[1:]:
+                    r = (r & x) if o == P_AND else (r | x)
+                stack.append(r)
+        out[:, pi] = stack[0]
+    return out
+
+
+def batch_letters(cl: CompiledLabeling, ptr: np.ndarray, idx: np.ndarray,
+                  p: np.ndarray) -> np.ndarray:
+    """The letters ``L(b)`` of many beliefs at once (int64, one per belief; layout as in
+    ``batch_atom_values``). ``letter`` is this for a batch of one."""
+    props = batch_programs(cl, batch_atom_truths(cl, batch_atom_values(cl, ptr, idx, p)))
+    bits = np.left_shift(np.int64(1), np.arange(cl.n_props, dtype=np.int64))
+    return (props.astype(np.int64) * bits).sum(axis=1) if cl.n_props \
+        else np.zeros(props.shape[0], dtype=np.int64)
+
+
+def _one(b: SparseBelief) -> np.ndarray:
+    return np.array([0, b.idx.shape[0]], dtype=np.int64)
+
+
 def atom_values(cl: CompiledLabeling, b: SparseBelief) -> np.ndarray:
     """The value of every atom's left-hand side (``p·b``, or the max/min) on ``b``."""
-    starts = cl.inv_ptr[b.idx]
-    lens = cl.inv_ptr[b.idx + 1] - starts
-    total = int(lens.sum())
-    offs = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(total)
-    ent_atom = cl.inv_atom[offs]
-    ent_val = np.repeat(b.p, lens)
-    n = cl.n_atoms
-    lin = np.bincount(ent_atom, weights=ent_val * cl.inv_coef[offs], minlength=n)
-    cnt = np.bincount(ent_atom, minlength=n)
-    out = np.empty(n)
-    for i in range(n):
-        k = cl.atom_kind[i]
-        if k == KIND_LINEAR:
-            out[i] = lin[i]
-            continue
-        vals = ent_val[ent_atom == i]
-        missing = cnt[i] < cl.atom_size[i]   # some state of idx has probability 0
-        if k == KIND_MAX:
-            m = float(vals.max()) if vals.size else 0.0
-            out[i] = max(m, 0.0) if missing else m
-        else:
-            m = float(vals.min()) if vals.size else 0.0
-            out[i] = min(m, 0.0) if missing else m
-    return out
+    return batch_atom_values(cl, _one(b), b.idx, b.p)[0]
 
 
 def atom_truths(cl: CompiledLabeling, b: SparseBelief) -> np.ndarray:
     """Which atoms hold on ``b`` (tolerance rule of ``holds``)."""
-    v = atom_values(cl, b)
-    return np.array([holds(_OPS[int(cl.atom_op[i])], float(v[i]), float(cl.atom_c[i]), cl.eps)
-                     for i in range(cl.n_atoms)], dtype=bool)
+    return batch_atom_truths(cl, batch_atom_values(cl, _one(b), b.idx, b.p))[0]
 
 
 def run_programs(cl: CompiledLabeling, truths: np.ndarray) -> np.ndarray:
-    """Proposition truths from atom truths, by running the postfix programs."""
-    out = np.zeros(cl.n_props, dtype=bool)
-    for p in range(cl.n_props):
-        stack: list[bool] = []
-        for k in range(cl.prop_start[p], cl.prop_start[p + 1]):
-            o, a = int(cl.prog_op[k]), int(cl.prog_arg[k])
-            if o == P_ATOM:
-                stack.append(bool(truths[a]))
-            elif o == P_CONST:
-                stack.append(bool(a))
-            elif o == P_NOT:
-                stack.append(not stack.pop())
-            else:
-                args = stack[-a:]
-                del stack[-a:]
-                stack.append(all(args) if o == P_AND else any(args))
-        out[p] = stack[0]
-    return out
+    """Proposition truths from one belief's atom truths, by running the postfix programs."""
+    return batch_programs(cl, np.asarray(truths, dtype=bool)[None, :])[0]
 
 
 def prop_truths(cl: CompiledLabeling, b: SparseBelief) -> np.ndarray:
@@ -235,9 +298,4 @@ def letter_of(truths: np.ndarray) -> int:
 
 def letter(cl: CompiledLabeling, b: SparseBelief) -> int:
     """The DFA letter ``L(b)``."""
-    return letter_of(prop_truths(cl, b))
-
-
-# Dense references, straight from the definitions (for tests).
-
-
+    return int(batch_letters(cl, _one(b), b.idx, b.p)[0])

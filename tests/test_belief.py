@@ -2,23 +2,25 @@
 from __future__ import annotations
 
 import itertools
+from dataclasses import replace
 
 import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
 from drone_fixture import dense_model, drone, drone_dfa, tiger
-from sciltl.errors import SciltlError
+from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom, holds
 from sciltl.core.ltl import And, Eventually, Not, Prop, Until
-from sciltl.testing.semantics import eval_finite
+from sciltl.core.model import Model
+from sciltl.errors import SciltlError
+from sciltl.runtime.belief import (SparseBelief, _segment_sums, initial_belief,
+                                   observation_probs, predict, successors, update)
+from sciltl.runtime.labeling_eval import (atom_values, batch_atom_values, batch_letters,
+                                          compile_labeling, flatten_prop, letter, run_programs)
 from sciltl.runtime.mcts import engine as mcts
-from sciltl.runtime.belief import SparseBelief, initial_belief, observation_probs, predict, update
-from sciltl.testing.dense import update_dense
-from sciltl.runtime.labeling_eval import (
-    atom_values, compile_labeling, flatten_prop, letter, run_programs)
-from sciltl.testing.dense import atom_values_dense, letter_dense
-from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom
-from sciltl.runtime.product import dfa_distance, initial_state, step
+from sciltl.runtime.product import ACCEPTED, RUNNING, VIOLATED, dfa_distance, initial_state, step
+from sciltl.testing.dense import atom_values_dense, letter_dense, update_dense
+from sciltl.testing.semantics import eval_finite
 
 
 # -- hand-computed cases ------------------------------------------------------------------------
@@ -118,17 +120,17 @@ def models_and_beliefs(draw):
             if T[a, s].sum() == 0:
                 T[a, s, rng.integers(S)] = 1.0
     T /= T.sum(axis=2, keepdims=True)
-    O = rng.random((A, S, Z)) * (rng.random((A, S, Z)) < 0.6)
+    obs = rng.random((A, S, Z)) * (rng.random((A, S, Z)) < 0.6)
     for a in range(A):
         for s in range(S):
-            if O[a, s].sum() == 0:
-                O[a, s, rng.integers(Z)] = 1.0
-    O /= O.sum(axis=2, keepdims=True)
+            if obs[a, s].sum() == 0:
+                obs[a, s, rng.integers(Z)] = 1.0
+    obs /= obs.sum(axis=2, keepdims=True)
     b = rng.random(S) * (rng.random(S) < 0.6)
     if b.sum() == 0:
         b[rng.integers(S)] = 1.0
     b /= b.sum()
-    return dense_model(T, O, b), b
+    return dense_model(T, obs, b), b
 
 
 @settings(max_examples=150, deadline=None)
@@ -252,3 +254,198 @@ def test_product_initial_and_step_on_drone():
     assert (x.q, x.status, x.letter) == (0, "running", 0)
     y = step(m, cl, d, x, "E", "None")
     assert y.status == "running" and y.belief.support_size < 12
+
+
+def test_product_statuses_are_the_run_vocabulary():
+    """Landing before locating is the trap: the product says ``violated``."""
+    m, lab, d = drone(4)
+    cl = compile_labeling(lab, m.n_states)
+    x = initial_state(m, cl, d)
+    assert x.status == RUNNING
+    assert step(m, cl, d, x, "E", "None").status == RUNNING
+    from sciltl.runtime.product import status_of
+    assert status_of(d, d.trap) == VIOLATED == "violated"
+    assert status_of(d, int(np.flatnonzero(d.accepting)[0])) == ACCEPTED
+    with pytest.raises(ValueError, match="already stopped"):
+        step(m, cl, d, replace(x, status=VIOLATED), "E", "None")
+
+
+# -- one tolerance rule ---------------------------------------------------------------------------
+
+def test_holds_on_arrays_is_holds_on_each_number():
+    eps = 1e-9
+    values = np.array([0.5 - 2e-9, 0.5 - 1e-9, 0.5 - 5e-10, 0.5, 0.5 + 5e-10, 0.5 + 1e-9,
+                       0.5 + 2e-9, -np.inf, np.inf])
+    for op in OPS:
+        got = holds(op, values, 0.5, eps)
+        assert got.dtype == bool and got.shape == values.shape
+        assert got.tolist() == [holds(op, float(v), 0.5, eps) for v in values], op
+        assert isinstance(holds(op, 0.5, 0.5, eps), bool)
+    # Non-strict comparisons get eps of slack, strict ones need eps of margin.
+    assert holds(">=", 1 - 5e-10, 1.0) and not holds(">", 1 + 5e-10, 1.0)
+    assert holds("<=", 1 + 5e-10, 1.0) and not holds("<", 1 - 5e-10, 1.0)
+    for bad in ("==", "=>", ""):
+        with pytest.raises(ValueError, match="unknown comparison"):
+            holds(bad, values, 0.5)
+        with pytest.raises(ValueError, match="unknown comparison"):
+            holds(bad, 0.5, 0.5)
+
+
+@settings(max_examples=100, deadline=None)
+@given(labelings_and_beliefs(), st.integers(0, 2 ** 32 - 1))
+def test_a_belief_labels_alike_alone_and_in_a_batch(lb, seed):
+    """``letter`` is ``batch_letters`` for a batch of one: atom values equal to the last bit
+    whatever else is in the batch."""
+    lab, b = lb
+    S = b.size
+    cl = compile_labeling(lab, S)
+    rng = np.random.default_rng(seed)
+    beliefs = [SparseBelief.from_dense(b)]
+    for _ in range(int(rng.integers(1, 6))):
+        x = rng.random(S) * (rng.random(S) < 0.6)
+        if x.sum() == 0:
+            x[rng.integers(S)] = 1.0
+        beliefs.insert(int(rng.integers(len(beliefs) + 1)), SparseBelief.from_dense(x / x.sum()))
+    ptr = np.cumsum([0] + [x.support_size for x in beliefs])
+    idx = np.concatenate([x.idx for x in beliefs])
+    p = np.concatenate([x.p for x in beliefs])
+    vals = batch_atom_values(cl, ptr, idx, p)
+    for k, x in enumerate(beliefs):
+        assert np.array_equal(vals[k], atom_values(cl, x))
+    assert batch_letters(cl, ptr, idx, p).tolist() == [letter(cl, x) for x in beliefs]
+
+
+# -- one belief update, and what it must stay bit for bit ----------------------------------------
+
+def _update_before_the_refactor(model: Model, b: SparseBelief, a: int, o: int):
+    """``belief.update`` as it was written before the batched ``successors`` (predict, joint,
+    ``np.sum`` normalisation): the closed-loop runs and the compiled MCTS copy were pinned to
+    these bits, so the one implementation must give exactly them."""
+    indptr = model.T_indptr[a]
+    starts = indptr[b.idx]
+    lens = indptr[b.idx + 1] - starts
+    total = int(lens.sum())
+    if total == 0:
+        return None
+    offs = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(total)
+    succ = model.T_indices[a][offs].astype(np.int64)
+    w = np.repeat(b.p, lens) * model.T_probs[a][offs]
+    uniq, inv = np.unique(succ, return_inverse=True)
+    mass = np.bincount(inv, weights=w, minlength=uniq.size)
+    keep = mass > 0.0
+    pidx, pp = uniq[keep], mass[keep]
+    joint = pp * model.O[a, pidx, o]
+    norm = float(joint.sum())
+    if not norm > 0.0:
+        return None
+    keep = joint > 0.0
+    return SparseBelief(pidx[keep], joint[keep] / norm)
+
+
+def _sparse_model(rng, S: int, A: int, Z: int, fanout: int) -> Model:
+    """A random model with ``fanout`` successors per state: large supports, cheap to build."""
+    indptr = np.tile(np.arange(0, S * fanout + 1, fanout, dtype=np.int64), (A, 1))
+    idx = [rng.integers(0, S, size=S * fanout).astype(np.int32) for _ in range(A)]
+    probs = []
+    for _ in range(A):
+        w = rng.random((S, fanout)) ** 3
+        probs.append((w / w.sum(axis=1, keepdims=True)).ravel())
+    obs = rng.random((A, S, Z)) * (rng.random((A, S, Z)) < 0.5)
+    obs[:, :, 0] += 1e-3
+    obs /= obs.sum(axis=2, keepdims=True)
+    init = np.zeros(S)
+    init[0] = 1.0
+    return Model("sparse", ("s",), (tuple(range(S)),), np.arange(S, dtype=np.int32)[:, None],
+                 tuple(f"a{i}" for i in range(A)), tuple(f"o{i}" for i in range(Z)), indptr,
+                 idx, probs, obs, init)
+
+
+def test_update_is_bit_for_bit_what_it_was():
+    """Random models up to 20,000 states and beliefs up to 5,000 states, and long drone
+    histories: ``update`` (through ``successors``) gives exactly the old bits."""
+    rng = np.random.default_rng(11)
+    cases = []
+    for S, n, fan in ((8, 5, 3), (60, 40, 4), (500, 300, 6), (5000, 2000, 4), (20000, 5000, 3)):
+        m = _sparse_model(rng, S, 2, 4, fan)
+        for _ in range(3):
+            sup = np.sort(rng.choice(S, size=n, replace=False))
+            p = rng.random(n) ** 4
+            cases.append((m, SparseBelief(sup.astype(np.int64), p / p.sum())))
+    m, _, _ = drone(4)
+    b = initial_belief(m)
+    for _ in range(40):
+        cases.append((m, b))
+        a = int(rng.integers(m.n_actions))
+        probs = observation_probs(m, b, a)
+        b = update(m, b, a, int(rng.choice(m.n_obs, p=probs / probs.sum())))
+    n = 0
+    for m, b in cases:
+        for a in range(m.n_actions):
+            for o in range(m.n_obs):
+                want = _update_before_the_refactor(m, b, a, o)
+                if want is None:
+                    with pytest.raises(SciltlError):
+                        update(m, b, a, o)
+                    continue
+                got = update(m, b, a, o)
+                assert np.array_equal(got.idx, want.idx) and np.array_equal(got.p, want.p)
+                n += 1
+    assert n > 300
+
+
+@settings(max_examples=100, deadline=None)
+@given(models_and_beliefs())
+def test_update_is_bit_for_bit_what_it_was_on_random_models(mb):
+    m, b = mb
+    sb = SparseBelief.from_dense(b)
+    for a in range(m.n_actions):
+        for o in range(m.n_obs):
+            want = _update_before_the_refactor(m, sb, a, o)
+            if want is not None:
+                got = update(m, sb, a, o)
+                assert np.array_equal(got.idx, want.idx) and np.array_equal(got.p, want.p)
+
+
+def test_a_batch_of_beliefs_updates_like_each_alone():
+    """``successors`` over many beliefs: every child is ``update`` of its parent to the last
+    bit, the probabilities are those of ``observation_probs``, zero-probability children
+    are left out."""
+    rng = np.random.default_rng(5)
+    m = _sparse_model(rng, 3000, 2, 5, 4)
+    beliefs = []
+    for n in (1, 3, 9, 50, 400, 1500):
+        sup = np.sort(rng.choice(m.n_states, size=n, replace=False)).astype(np.int64)
+        p = rng.random(n)
+        beliefs.append(SparseBelief(sup, p / p.sum()))
+    ptr = np.cumsum([0] + [b.support_size for b in beliefs])
+    idx = np.concatenate([b.idx for b in beliefs])
+    p = np.concatenate([b.p for b in beliefs])
+    for a in range(m.n_actions):
+        ch = successors(m, ptr, idx, p, a)
+        assert np.all(np.diff(ch.parent * m.n_obs + ch.obs) > 0)   # by belief, then observation
+        for k in range(len(ch)):
+            b = beliefs[int(ch.parent[k])]
+            want = update(m, b, a, int(ch.obs[k]))
+            lo, hi = ch.ptr[k], ch.ptr[k + 1]
+            assert np.array_equal(ch.idx[lo:hi], want.idx) and np.array_equal(ch.p[lo:hi], want.p)
+            assert ch.prob[k] == observation_probs(m, b, a)[ch.obs[k]] > 0
+        got = {(int(k), int(o)) for k, o in zip(ch.parent, ch.obs)}
+        for k, b in enumerate(beliefs):
+            probs = observation_probs(m, b, a)
+            assert {o for kk, o in got if kk == k} == set(np.flatnonzero(probs > 0).tolist())
+
+
+def test_segment_sums_are_np_sum_bit_for_bit():
+    """What ``successors`` relies on to normalise like ``np.sum`` (``np.add.reduceat`` alone
+    starts from a segment's first element and can differ in the last bit)."""
+    rng = np.random.default_rng(2)
+    for trial in range(300):
+        lens = rng.integers(1, (3, 20, 300, 5000, 40000)[trial % 5], size=rng.integers(1, 12))
+        x = rng.random((2, int(lens.sum()))) ** rng.integers(1, 6)
+        x[rng.random(x.shape) < 0.3] = 0.0
+        first = np.concatenate([[0], np.cumsum(lens)[:-1]])
+        got = _segment_sums(x, first)
+        for k in range(lens.size):
+            for row in range(2):
+                seg = np.ascontiguousarray(x[row, first[k]:first[k] + lens[k]])
+                assert got[row, k] == seg.sum()

@@ -14,15 +14,16 @@ from math import comb
 import numpy as np
 import pytest
 
+from sciltl.api import solve_file
 from sciltl.cli import main
-from sciltl.errors import SciltlError
 from sciltl.compiler.frontend import compile_file, compile_text
 from sciltl.compiler.labeling import lower
-from sciltl.runtime.belief import SparseBelief
-from sciltl.runtime.labeling_eval import compile_labeling, letter
+from sciltl.errors import SciltlError
+from sciltl.runtime.belief import SparseBelief, successors, update
+from sciltl.runtime.exact.solve import BEYOND_HORIZON, BeliefGraph, parse_horizon, solve
+from sciltl.runtime.labeling_eval import batch_letters, compile_labeling, letter
+from sciltl.runtime.product import ACCEPTED, STUCK, VIOLATED
 from sciltl.testing.dense import letter_dense
-from sciltl.runtime.exact.solve import batch_letters, parse_horizon, solve
-from sciltl.api import solve_file
 
 from conftest import EXAMPLES
 
@@ -233,7 +234,7 @@ def test_agrees_with_brute_force_over_all_policies(seed):
             assert got == pytest.approx(want, abs=1e-9), (seed, spec, D)
 
 
-# --- The batched letters equal the reference ------------------------------------------------
+# --- The batched letters and successors equal the references --------------------------------
 
 @pytest.mark.parametrize("path", ["drone.sciltl", "patrol.sciltl", "rover.sciltl",
                                   "corridor.sciltl", "tiger.sciltl"])
@@ -256,8 +257,40 @@ def test_batch_letters_match_reference(path):
         ptr = np.cumsum([0] + [b.support_size for b in beliefs])
         got = batch_letters(cl, ptr, np.concatenate([b.idx for b in beliefs]),
                             np.concatenate([b.p for b in beliefs]))
-        want = [letter(cl, b) for b in beliefs]
+        want = [letter_dense(lower(c.abstraction), b.to_dense(S)) for b in beliefs]
         assert got.tolist() == want, (path, name)
+        assert [letter(cl, b) for b in beliefs] == want
+
+
+@pytest.mark.parametrize("path", ["drone.sciltl", "patrol.sciltl", "tiger.sciltl"])
+def test_solver_children_are_belief_updates_bit_for_bit(path):
+    """The solver's batched successors are ``belief.update`` of each belief, to the last bit,
+    with ``belief.observation_probs`` as their probabilities and the letters of ``letter``."""
+    c = compile_file(EXAMPLES / path)
+    m = c.program.model
+    cl = compile_labeling(lower(c.abstraction), m.n_states)
+    g = BeliefGraph(m, cl)
+    rng = np.random.default_rng(3)
+    beliefs = [SparseBelief.from_dense(m.init)]
+    while len(beliefs) < 40:     # beliefs reached by random histories
+        b = beliefs[int(rng.integers(len(beliefs)))]
+        a = int(rng.integers(m.n_actions))
+        ch = successors(m, np.array([0, b.support_size]), b.idx, b.p, a)
+        if len(ch):
+            k = int(rng.integers(len(ch)))
+            beliefs.append(SparseBelief(ch.idx[ch.ptr[k]:ch.ptr[k + 1]],
+                                        ch.p[ch.ptr[k]:ch.ptr[k + 1]]))
+    bids = np.array([g.intern(b.idx, b.p) for b in beliefs])
+    flat = g.flat(bids)
+    for a in range(m.n_actions):
+        ch = g.children(flat, a)
+        for k in range(len(ch)):
+            parent = g.belief(int(bids[ch.parent[k]]))
+            want = update(m, parent, a, int(ch.obs[k]))
+            lo, hi = ch.ptr[k], ch.ptr[k + 1]
+            assert np.array_equal(ch.idx[lo:hi], want.idx)
+            assert np.array_equal(ch.p[lo:hi], want.p)
+            assert ch.letter[k] == letter(cl, want)
 
 
 # --- Availability, trivial roots, horizons --------------------------------------------------
@@ -289,6 +322,46 @@ def test_unavailable_actions_are_not_chosen():
 def test_root_accepted_needs_no_action():
     r, _ = solved(GATED, 0, spec="now")
     assert r.value == 1.0 and r.root_status == "accepted" and r.nodes == 0
+
+
+def test_root_statuses_use_the_run_vocabulary(tmp_path):
+    """What the initial belief decides alone: accepted, violated (the trap), stuck (no action
+    available) or beyond_horizon (the solver's own case: acceptance is farther in the DFA)."""
+    doomed = GATED + "spec never := !top U (top & !top);\nspec two := F (top & X top);\n"
+    r, _ = solved(doomed, 3, spec="reach")
+    assert r.root_status == "running"
+    r, _ = solved(doomed.replace("x : 0..3 = 0", "x : 0..3 = 3"), 3, spec="never")
+    assert r.root_status == VIOLATED == "violated" and r.value == 0.0
+    assert r.policy.tree()["root"] == {"status": "violated", "q": r.policy.root_q}
+    r, _ = solved(doomed, 0, spec="reach")
+    assert r.root_status == BEYOND_HORIZON == "beyond_horizon" and r.value == 0.0
+    stuck = GATED.replace("action step {", "action step requires x == 1 {")
+    r, _ = solved(stuck, 3, spec="reach")
+    assert r.root_status == STUCK and r.value == 0.0 and r.best_actions == []
+    assert r.as_dict()["root_status"] == "stuck"
+
+
+def test_policy_leaves_use_the_run_vocabulary():
+    """Leaves are accepted, violated (the trap) or beyond_horizon (steps run out)."""
+    text = GATED + "spec never := !top U (top & !top);\n"
+    def leaves(r) -> set[str]:
+        out = set()
+
+        def walk(node):
+            for k in node.get("observations", {}).values():
+                if "observations" in k:
+                    walk(k)
+                else:
+                    out.add(k["status"])
+
+        walk(r.policy.tree()["root"])
+        assert out <= {ACCEPTED, VIOLATED, BEYOND_HORIZON, STUCK}
+        return out
+
+    assert leaves(solved(text, 2, spec="reach")[0]) == {ACCEPTED}      # step, then leap
+    assert leaves(solved(text, 1, spec="reach")[0]) == {BEYOND_HORIZON}   # x == 1, no step left
+    r, _ = solved(text.replace("x : 0..3 = 0", "x : 0..3 = 2"), 2, spec="never")
+    assert json.dumps(r.policy.tree()).count('"violated"') >= 1
 
 
 def test_parse_horizon():
@@ -330,9 +403,11 @@ def test_policy_tree_is_consistent(tmp_path):
         kids = node.get("observations", {})
         if kids:
             assert sum(k["p"] for k in kids.values()) == pytest.approx(1.0)
-            # The value is the expectation of the children's (1 when accepted, 0 when lost).
-            vals = [k.get("value", 1.0 if k["status"] == "accepted" else 0.0) for k in kids.values()]
-            assert node["value"] == pytest.approx(sum(k["p"] * v for k, v in zip(kids.values(), vals)))
+            # The value is the expectation of the children's (1 when accepted, else 0 at leaves).
+            vals = [k.get("value", 1.0 if k["status"] == "accepted" else 0.0)
+                    for k in kids.values()]
+            want = sum(k["p"] * v for k, v in zip(kids.values(), vals))
+            assert node["value"] == pytest.approx(want)
         for k in kids.values():
             check(k, depth + 1)
 

@@ -15,10 +15,12 @@ from sciltl.cli.common import add_common, parse_sets
 from sciltl.compiler.frontend import compile_file
 from sciltl.compiler.labeling import lower
 from sciltl.errors import SciltlError
-from sciltl.runtime.exact.solve import parse_horizon, solve
+from sciltl.runtime.exact.solve import BEYOND_HORIZON, parse_horizon, solve
+from sciltl.runtime.product import ACCEPTED, STUCK, VIOLATED
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
+    """The exact optimum of a spec within a horizon, as text or JSON; the policy on request."""
     horizon = parse_horizon(args.horizon)
     if args.max_nodes < 1:
         raise SciltlError(f"--max-nodes must be at least 1 (got {args.max_nodes})")
@@ -45,13 +47,13 @@ def cmd_solve(args: argparse.Namespace) -> int:
     print(f"spec {c.name} on model {model.name}, horizon {hz}"
           + (" (at most that many actions)" if horizon is not None else ""))
     print(f"value: {r.value:.12g}")
-    if r.root_status == "accepted":
+    if r.root_status == ACCEPTED:
         print("optimal first action: none needed (the initial belief already satisfies it)")
-    elif r.root_status == "trap":
+    elif r.root_status == VIOLATED:
         print("optimal first action: none (the initial belief already violates it)")
-    elif r.root_status == "horizon":
+    elif r.root_status == BEYOND_HORIZON:
         print("optimal first action: any (acceptance is farther than the horizon in the DFA)")
-    elif not r.best_actions:
+    elif r.root_status == STUCK:
         print("optimal first action: none (no action is available in the initial belief)")
     else:
         print("optimal first action(s): " + ", ".join(r.best_action_names))

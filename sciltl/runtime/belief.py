@@ -3,9 +3,13 @@
 A belief is held as its support: the states with positive probability and their probabilities.
 Every operation here costs in proportion to the support and its successors, never to the number
 of states, so a 65,536-state model whose belief lives on 256 states costs like 256 states.
-These are the numpy versions used by the online controller and by tests; the MCTS engine has its
-own compiled copy (``sciltl.runtime.mcts.engine``) that tests check against this one and against the
-dense reference ``update_dense``.
+
+``successors`` is the one numpy implementation of the update: every child of a batch of beliefs
+under one action (the exact solver expands whole layers with it). ``update``, ``predict`` and
+``observation_probs`` are it for one belief, and a belief gets the same bits alone as in a batch.
+The closed-loop controller uses ``update``; the MCTS engine has its own compiled copy
+(``sciltl.runtime.mcts``) that tests pin to ``update`` and to the dense reference
+``sciltl.testing.dense.update_dense``.
 """
 from __future__ import annotations
 
@@ -13,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sciltl.errors import SciltlError
 from sciltl.core.model import Model
+from sciltl.errors import SciltlError
 
 
 @dataclass
@@ -26,17 +30,20 @@ class SparseBelief:
 
     @classmethod
     def from_dense(cls, b: np.ndarray) -> "SparseBelief":
+        """The support of a dense distribution."""
         b = np.asarray(b, dtype=np.float64)
         idx = np.flatnonzero(b > 0.0)
         return cls(idx.astype(np.int64), b[idx].copy())
 
     def to_dense(self, n_states: int) -> np.ndarray:
+        """The distribution as a dense vector over ``n_states`` states."""
         out = np.zeros(n_states, dtype=np.float64)
         out[self.idx] = self.p
         return out
 
     @property
     def support_size(self) -> int:
+        """The number of states with positive probability."""
         return int(self.idx.shape[0])
 
     def max_prob(self) -> float:
@@ -44,6 +51,7 @@ class SparseBelief:
         return float(self.p.max()) if self.p.size else 0.0
 
     def prob(self, s: int) -> float:
+        """``b(s)``."""
         k = np.searchsorted(self.idx, s)
         return float(self.p[k]) if k < self.idx.size and self.idx[k] == s else 0.0
 
@@ -77,50 +85,145 @@ def _action_index(model: Model, a: int | str) -> int:
     return int(a)
 
 
-def predict(model: Model, b: SparseBelief, a: int) -> SparseBelief:
-    """``Σ_s b(s) T(s, a, ·)``: the distribution of the next state before observing.
+@dataclass
+class Successors:
+    """The successors of a batch of beliefs under one action: one child per (belief,
+    observation) of positive probability, in order of belief then observation. Child ``c`` is
+    ``idx[ptr[c]:ptr[c+1]]`` (ascending states), ``p[same]``."""
+
+    parent: np.ndarray   # int64: position of the parent in the batch
+    obs: np.ndarray      # int64
+    prob: np.ndarray     # P(o | b, a)
+    ptr: np.ndarray      # int64 (children + 1)
+    idx: np.ndarray      # int64
+    p: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.parent.shape[0])
+
+
+def _predict_pairs(model: Model, ptr: np.ndarray, idx: np.ndarray, p: np.ndarray,
+                   a: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``Σ_s b(s) T(s, a, ·)`` for a batch of beliefs (layout as in ``Successors``): the
+    (belief, next state) pairs of positive mass, sorted by belief then state, as
+    ``(belief, state, mass)``.
 
     Gathers the CSR rows of the support only; duplicates are summed after a sort of the
     successors, so the cost is that of the successors, not of the state space."""
-    indptr = model.T_indptr[a]
-    starts = indptr[b.idx]
-    lens = indptr[b.idx + 1] - starts
+    S = model.n_states
+    K = ptr.shape[0] - 1
+    tptr = model.T_indptr[a]
+    starts = tptr[idx]
+    lens = tptr[idx + 1] - starts
     total = int(lens.sum())
     if total == 0:
-        return SparseBelief(np.zeros(0, np.int64), np.zeros(0))
+        z = np.zeros(0, np.int64)
+        return z, z.copy(), np.zeros(0)
     # Positions of every successor entry of every support state, without a Python loop.
     offs = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(total)
-    succ = model.T_indices[a][offs].astype(np.int64)
-    w = np.repeat(b.p, lens) * model.T_probs[a][offs]
-    uniq, inv = np.unique(succ, return_inverse=True)
-    mass = np.bincount(inv, weights=w, minlength=uniq.size)
+    ent_k = np.repeat(np.arange(K, dtype=np.int64), np.diff(ptr))
+    key = np.repeat(ent_k, lens) * S + model.T_indices[a][offs].astype(np.int64)
+    w = np.repeat(p, lens) * model.T_probs[a][offs]
+    ukey, inv = np.unique(key, return_inverse=True)
+    # bincount adds in input order: a belief's masses have the same bits alone or in a batch.
+    mass = np.bincount(inv.ravel(), weights=w, minlength=ukey.size)
     keep = mass > 0.0
-    return SparseBelief(uniq[keep], mass[keep])
+    ukey, mass = ukey[keep], mass[keep]
+    pk = ukey // S
+    return pk, ukey - pk * S, mass
+
+
+def _segment_sums(x: np.ndarray, first: np.ndarray) -> np.ndarray:
+    """``x[..., first[k]:first[k+1]].sum(axis=-1)`` for every segment ``k`` (the last runs to
+    the end), bit for bit what ``np.sum`` gives on each segment alone.
+
+    ``np.add.reduceat`` alone does not: it starts from a segment's first element and adds the
+    pairwise sum of the rest, where ``np.sum`` takes the pairwise sum of the whole segment, and
+    the two can differ in the last bit. With a 0 put before each segment, ``reduceat`` starts
+    from that 0 and adds the pairwise sum of the segment, which is ``np.sum``'s result exactly
+    (``tests/test_belief.py`` checks this on segments up to 40,000 long)."""
+    n = x.shape[-1]
+    K = first.shape[0]
+    pos = first + np.arange(K)
+    padded = np.zeros(x.shape[:-1] + (n + K,))
+    gap = np.ones(n + K, dtype=bool)
+    gap[pos] = False
+    padded[..., gap] = x
+    return np.add.reduceat(padded, pos, axis=-1)
+
+
+def successors(model: Model, ptr: np.ndarray, idx: np.ndarray, p: np.ndarray,
+               a: int) -> Successors:
+    """Every exact successor (SEMANTICS §3) of a batch of beliefs under action ``a``: the one
+    implementation of the belief update; ``update`` is it for one belief and one observation.
+
+    Belief ``k`` of the batch is ``idx[ptr[k]:ptr[k+1]]`` (ascending states), ``p[same]``.
+    Child ``(k, o)`` is the predicted mass times ``O(a, ·, o)``, normalised by its sum over the
+    predicted support of ``k`` (zeros included, in state order, as ``np.sum`` adds them: a
+    belief gets the same bits alone as in a batch)."""
+    Z = model.n_obs
+    K = ptr.shape[0] - 1
+    pk, ps, mass = _predict_pairs(model, ptr, idx, p, a)
+    joint = mass[:, None] * model.O[a][ps]          # P(s', o | b, a) per pair
+    if pk.size == 0:
+        z = np.zeros(0, np.int64)
+        return Successors(z, z.copy(), np.zeros(0), np.zeros(1, np.int64), z.copy(),
+                          np.zeros(0))
+    # Per belief its first pair; beliefs without pairs have none and get no children.
+    has = np.zeros(K, dtype=bool)
+    has[pk] = True
+    first = np.searchsorted(pk, np.flatnonzero(has))
+    norm = np.zeros((K, Z))
+    norm[has] = _segment_sums(np.ascontiguousarray(joint.T), first).T
+    r, o = np.nonzero(joint)                         # sorted by pair (belief, s'), then o
+    ck = pk[r] * Z + o
+    order = np.argsort(ck, kind="stable")            # by child; states stay ascending
+    r, o, ck = r[order], o[order], ck[order]
+    cfirst = np.flatnonzero(np.r_[True, ck[1:] != ck[:-1]]) if ck.size else np.zeros(0, np.int64)
+    cptr = np.append(cfirst, ck.size).astype(np.int64)
+    uck = ck[cfirst]
+    parent, obs = uck // Z, uck % Z
+    prob = norm[parent, obs]
+    cp = joint[r, o] / np.repeat(prob, np.diff(cptr))
+    return Successors(parent, obs, prob, cptr, ps[r], cp)
+
+
+def _one(b: SparseBelief) -> np.ndarray:
+    return np.array([0, b.idx.shape[0]], dtype=np.int64)
+
+
+def predict(model: Model, b: SparseBelief, a: int) -> SparseBelief:
+    """``Σ_s b(s) T(s, a, ·)``: the distribution of the next state before observing."""
+    _, ps, mass = _predict_pairs(model, _one(b), b.idx, b.p, a)
+    return SparseBelief(ps, mass)
 
 
 def observation_probs(model: Model, b: SparseBelief, a: int | str) -> np.ndarray:
-    """``P(o | b, a)`` for every observation ``o``, shape (Z,)."""
+    """``P(o | b, a)`` for every observation ``o``, shape (Z,): the normalisers of
+    ``successors``, 0 for the impossible observations."""
     ai = _action_index(model, a)
-    pred = predict(model, b, ai)
-    return pred.p @ model.O[ai, pred.idx, :]
+    ch = successors(model, _one(b), b.idx, b.p, ai)
+    out = np.zeros(model.n_obs)
+    out[ch.obs] = ch.prob
+    return out
 
 
 def update(model: Model, b: SparseBelief, a: int | str, o: int | str) -> SparseBelief:
-    """The exact posterior after action ``a`` and observation ``o`` (SEMANTICS §3).
+    """The exact posterior after action ``a`` and observation ``o`` (SEMANTICS §3): the child
+    ``o`` of ``successors`` for this one belief.
 
     Raises ``SciltlError`` naming the observation when it has probability 0 under ``(b, a)``:
     a real observation that the model says cannot happen means the model or the input is wrong."""
     ai = _action_index(model, a)
     oi = _obs_index(model, o)
-    pred = predict(model, b, ai)
-    joint = pred.p * model.O[ai, pred.idx, oi]
-    norm = float(joint.sum())
-    if not norm > 0.0:
+    ch = successors(model, _one(b), b.idx, b.p, ai)
+    k = np.flatnonzero(ch.obs == oi)
+    if k.size == 0:
         raise SciltlError(
             f"observation {model.observations[oi]!r} is impossible after action "
             f"{model.actions[ai]!r} from the current belief (probability 0 under the model)")
-    keep = joint > 0.0
-    return SparseBelief(pred.idx[keep], joint[keep] / norm)
+    lo, hi = int(ch.ptr[k[0]]), int(ch.ptr[k[0] + 1])
+    return SparseBelief(ch.idx[lo:hi], ch.p[lo:hi])
 
 
 def allowed_actions(model: Model, b: SparseBelief) -> np.ndarray:

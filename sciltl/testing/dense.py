@@ -29,6 +29,7 @@ def update_dense(model: Model, b: np.ndarray, a: int, o: int) -> np.ndarray:
 
 
 def atom_values_dense(labeling: Labeling, b: np.ndarray) -> np.ndarray:
+    """Every atom's left-hand side on the dense belief ``b``, from the atoms' definitions."""
     out = np.empty(len(labeling.atoms))
     for i, at in enumerate(labeling.atoms):
         idx = np.asarray(at.idx, dtype=np.int64)
@@ -41,8 +42,8 @@ def atom_values_dense(labeling: Labeling, b: np.ndarray) -> np.ndarray:
     return out
 
 
-
 def letter_dense(labeling: Labeling, b: np.ndarray) -> int:
+    """The letter ``L(b)`` of a dense belief, one atom and one proposition at a time."""
     v = atom_values_dense(labeling, b)
     truths = [holds(at.op, float(v[i]), float(at.c), labeling.eps)
               for i, at in enumerate(labeling.atoms)]

@@ -133,7 +133,7 @@ class DFA:
     def to_networkx(self) -> Any:
         """A ``networkx.DiGraph``: nodes carry ``accepting``/``initial``/``trap``, each edge the
         sorted list of ``letters`` (indices) that take it."""
-        import networkx as nx
+        import networkx as nx   # lazy: a sixth of a second to import, for this method only
 
         g = nx.DiGraph(props=tuple(self.props))
         for q in range(self.n_states):
@@ -146,19 +146,60 @@ class DFA:
         return g
 
     def to_json(self) -> dict:
-        """A JSON-ready dict that ``DFA.from_json`` reads back exactly."""
+        """The DFA as a JSON-ready dict that ``DFA.from_json`` reads back exactly: ``props``,
+        ``init``, ``accepting`` (the accepting states), ``trap`` (a state, or null when there is
+        none) and ``delta`` (one row of ``2**len(props)`` successors per state).
+
+        It is the core of every DFA document: ``sciltlc dfa --json`` (``formats.dot.to_json``)
+        adds readable parts (legend, states, guarded transitions, spec, backend) beside it."""
         return {"props": list(self.props), "init": int(self.init),
-                "accepting": [bool(x) for x in self.accepting], "trap": int(self.trap),
+                "accepting": [int(q) for q in np.flatnonzero(self.accepting)],
+                "trap": int(self.trap) if self.trap >= 0 else None,
                 "delta": self.delta.astype(int).tolist()}
 
     @classmethod
     def from_json(cls, data: dict) -> "DFA":
-        props = tuple(data["props"])
-        delta = np.asarray(data["delta"], dtype=np.int32).reshape(-1, 1 << len(props))
-        d = cls(props, delta, int(data["init"]), np.asarray(data["accepting"], dtype=bool),
-                int(data.get("trap", -1)))
+        """The DFA of a document written by ``to_json`` (or ``sciltlc dfa --json``; the readable
+        parts are ignored). Raises ``ValueError`` naming what is missing or malformed."""
+        if not isinstance(data, dict):
+            raise ValueError("DFA JSON: expected an object with props, init, accepting, trap "
+                             "and delta")
+        missing = [k for k in ("props", "init", "accepting", "delta") if k not in data]
+        if missing:
+            raise ValueError(f"DFA JSON: missing key {missing[0]!r} (a DFA document has props, "
+                             "init, accepting, trap and delta)")
+        props = data["props"]
+        if not isinstance(props, list) or not all(isinstance(p, str) for p in props):
+            raise ValueError("DFA JSON: 'props' must be a list of proposition names")
+        n_letters = 1 << len(props)
+        rows = data["delta"]
+        if not isinstance(rows, list) or not rows or not all(
+                isinstance(r, list) and len(r) == n_letters for r in rows):
+            raise ValueError(f"DFA JSON: 'delta' must be a list of rows of {n_letters} states "
+                             f"(one per letter of {len(props)} propositions)")
+        if not all(_is_int(x) for r in rows for x in r):
+            raise ValueError("DFA JSON: 'delta' must hold state numbers")
+        delta = np.asarray(rows, dtype=np.int32)
+        acc_ids = data["accepting"]
+        if not isinstance(acc_ids, list) or not all(_is_int(q) for q in acc_ids):
+            raise ValueError("DFA JSON: 'accepting' must be a list of state numbers")
+        if any(not 0 <= q < len(rows) for q in acc_ids):
+            raise ValueError(f"DFA JSON: 'accepting' names a state outside 0..{len(rows) - 1}")
+        accepting = np.zeros(len(rows), dtype=bool)
+        accepting[np.asarray(acc_ids, dtype=np.int64)] = True
+        init, trap = data["init"], data.get("trap")
+        if not _is_int(init):
+            raise ValueError("DFA JSON: 'init' must be a state number")
+        if trap is not None and not (_is_int(trap) and -1 <= trap < len(rows)):
+            raise ValueError(f"DFA JSON: 'trap' must be a state in 0..{len(rows) - 1} or null")
+        d = cls(tuple(props), delta, int(init), accepting, -1 if trap is None else int(trap))
         d.validate()
         return d
+
+
+def _is_int(x: Any) -> bool:
+    """A JSON integer (``true``/``false`` are not numbers of states)."""
+    return isinstance(x, int) and not isinstance(x, bool)
 
 
 # ------------------------------------------------------------------ algorithms on arrays

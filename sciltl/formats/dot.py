@@ -64,6 +64,7 @@ def guard_cubes(letters: Iterable[int], n_props: int) -> list[Cube]:
 
 
 def cube_text(cube: Cube, props: tuple[str, ...]) -> str:
+    """A cube as a conjunction of literals (``true`` for the empty one)."""
     care, val = cube
     lits = [(p if val >> i & 1 else "!" + p) for i, p in enumerate(props) if care >> i & 1]
     return " & ".join(lits) if lits else "true"
@@ -136,7 +137,7 @@ def to_dot(dfa: DFA, legend: dict[str, str] | None = None, name: str = "dfa") ->
 def render(dfa: DFA, path: str | Path, fmt: str = "svg", legend: dict[str, str] | None = None
            ) -> Path:
     """Write the drawing to ``path`` as SVG or PNG (needs Graphviz's ``dot``)."""
-    import graphviz
+    import graphviz   # lazy: only drawing needs it, and every sciltlc start would pay for it
 
     if fmt not in FORMATS:
         raise SciltlError(f"unknown drawing format {fmt!r} (choose from {', '.join(FORMATS)})")
@@ -155,15 +156,13 @@ def render(dfa: DFA, path: str | Path, fmt: str = "svg", legend: dict[str, str] 
 
 
 def to_json(dfa: DFA, legend: dict[str, str] | None = None) -> dict:
-    """The DFA as a JSON-ready dict, with readable guards per edge (and the letters behind them)."""
-    return {
-        "props": list(dfa.props),
-        "legend": {p: str(legend[p]) for p in dfa.props if legend and p in legend},
-        "init": int(dfa.init),
-        "accepting": [int(q) for q in np.nonzero(dfa.accepting)[0]],
-        "trap": int(dfa.trap) if dfa.trap >= 0 else None,
-        "states": [{"id": q, "initial": q == dfa.init, "accepting": bool(dfa.accepting[q]),
-                    "trap": q == dfa.trap} for q in range(dfa.n_states)],
-        "transitions": [{"from": q, "to": t, "guard": guard_text(letters, dfa.props),
-                         "letters": letters} for q, t, letters in edges(dfa)],
-    }
+    """The DFA document of ``sciltlc dfa --json``: ``DFA.to_json()`` (what ``DFA.from_json``
+    reads back) with the readable parts beside it: the legend, the states with their roles, and
+    one transition per edge with its guard and the letters behind it."""
+    doc = dfa.to_json()
+    doc["legend"] = {p: str(legend[p]) for p in dfa.props if legend and p in legend}
+    doc["states"] = [{"id": q, "initial": q == dfa.init, "accepting": bool(dfa.accepting[q]),
+                      "trap": q == dfa.trap} for q in range(dfa.n_states)]
+    doc["transitions"] = [{"from": q, "to": t, "guard": guard_text(letters, dfa.props),
+                           "letters": letters} for q, t, letters in edges(dfa)]
+    return doc

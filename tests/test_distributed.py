@@ -98,8 +98,10 @@ def test_synth_scheduler_local_equals_jobs_1(tmp_path, capsys):
                      "--depth", "10", "--horizon", "25", "--seed", "2", "--quiet",
                      "--json", str(f), *extra]) == 0
         docs.append(json.loads(f.read_text()))
-    strip = lambda doc: [{k: v for k, v in r.items() if k != "decision_times"}
-                         for r in doc["runs"]]
+
+    def strip(doc):
+        return [{k: v for k, v in r.items() if k != "decision_times"} for r in doc["runs"]]
+
     assert strip(docs[0]) == strip(docs[1])
     assert docs[0]["summary"]["successes"] == docs[1]["summary"]["successes"]
     assert "runs                5" in capsys.readouterr().out

@@ -43,7 +43,8 @@ def test_spec_checks_against_an_external_model(tmp_path):
 
 def test_name_mismatch_with_an_external_model_points_at_the_name(tmp_path):
     f = tmp_path / "s.sciltl"
-    f.write_text(f'model "{EXAMPLES / "drone.yaml"}";\npred p := P(zz == 1) > 0.5;\nspec s := F p;\n')
+    f.write_text(f'model "{EXAMPLES / "drone.yaml"}";\n'
+                 'pred p := P(zz == 1) > 0.5;\nspec s := F p;\n')
     with pytest.raises(SciltlError) as e:
         check_file(f)
     d = e.value.diagnostics[0]

@@ -50,7 +50,8 @@ class Terminated(Exception):
     """SIGTERM arrived: stop like Ctrl-C, with exit status 143."""
 
 
-def on_sigterm(signum, frame) -> None:
+def on_sigterm(signum: int, frame: object) -> None:
+    """A SIGTERM handler that raises ``Terminated``."""
     raise Terminated()
 
 

@@ -8,8 +8,9 @@ from sciltl.cli.common import add_common, parse_sets
 from sciltl.compiler.check.checker import check_file
 from sciltl.formats.yaml_model import write_yaml
 
-def cmd_model_export(args: argparse.Namespace) -> int:
 
+def cmd_model_export(args: argparse.Namespace) -> int:
+    """Write the file's model in the YAML schema, to ``--output`` or standard output."""
     prog = check_file(args.file, parse_sets(args.set), args.model)
     if args.output in (None, "-"):
         write_yaml(prog.model, sys.stdout)

@@ -10,9 +10,9 @@ from sciltl.cli.common import Terminated, on_sigterm, usage
 from sciltl.experiments.distributed import parse_scheduler
 from sciltl.experiments.sweep import SweepResult, load_plan, plot_sweep, run_sweep, write_tables
 
+
 def cmd_sweep(args: argparse.Namespace) -> int:
     """A grid of synth settings from a YAML file: one table (CSV, JSON) and one plot."""
-
     if args.jobs is not None and args.jobs < 1:
         raise usage("--jobs must be at least 1")
     plan = load_plan(args.file)

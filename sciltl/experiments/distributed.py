@@ -12,20 +12,23 @@ dies, and readers de-duplicate by index.
 """
 from __future__ import annotations
 
+import logging
 import re
 import uuid
 from typing import Any, Iterator
 
-from sciltl.errors import SciltlError
 from sciltl.core.dfa import DFA
-from sciltl.runtime.limits import MCTSSettings
-from sciltl.runtime.labeling_eval import CompiledLabeling
 from sciltl.core.model import Model
+from sciltl.errors import SciltlError
+from sciltl.experiments.episodes import EpisodeResult, run_episode
+from sciltl.runtime.labeling_eval import CompiledLabeling
+from sciltl.runtime.limits import MCTSSettings
 
 _LOCAL = re.compile(r"local:(\d+)\Z")
 
 
-def _import_distributed():
+def _import_distributed() -> Any:
+    """Dask's ``distributed``, imported on first use: it is optional and slow to import."""
     try:
         import distributed
     except ImportError:
@@ -50,10 +53,8 @@ def parse_scheduler(spec: str) -> tuple[str, int | None]:
     return "address", None
 
 
-def _episode_task(payload: tuple, seed: int, horizon: int, index: int):
+def _episode_task(payload: tuple, seed: int, horizon: int, index: int) -> EpisodeResult:
     """Runs on a worker; ``payload`` is the scattered (model, labeling, dfa, settings)."""
-    from sciltl.experiments.episodes import run_episode
-
     model, cl, dfa, settings = payload
     return run_episode(model, cl, dfa, settings, seed, horizon, index)
 
@@ -78,14 +79,12 @@ class DaskEngine:
                  timeout: float = 20.0) -> None:
         kind, n = parse_scheduler(scheduler)
         distributed = _import_distributed()
-        import logging
-
         self.scheduler = scheduler
         self.cluster: Any = None
         level = logging.ERROR if silence_logs else logging.WARNING
         try:
             if kind == "local":
-                import dask
+                import dask   # with distributed: optional, and slow to import
 
                 # Loopback only: a local cluster is never reachable from the network. No
                 # dashboard, no sampling profiler, and the periodic monitors slowed down: with
@@ -129,10 +128,11 @@ class DaskEngine:
 
     @property
     def n_workers(self) -> int:
+        """The cluster's workers now."""
         return len(self.client.scheduler_info(n_workers=-1)["workers"])
 
     def episodes(self, model: Model, cl: CompiledLabeling, dfa: DFA, settings: MCTSSettings,
-                 indices: list[int], seed: int, horizon: int) -> Iterator:
+                 indices: list[int], seed: int, horizon: int) -> Iterator[EpisodeResult]:
         """Run the episodes on the cluster; yield results as they finish (``as_completed``)."""
         distributed = _import_distributed()
         if not indices:

@@ -22,7 +22,6 @@ from sciltl.experiments.stats import summarize
 from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
 from sciltl.runtime.limits import MCTSSettings, check_limits
 
-
 _WORKER: dict = {}
 
 
@@ -47,9 +46,10 @@ def iter_episodes(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
     """Run the episodes ``indices`` of an experiment; yield each result as it finishes.
 
     In one process (``jobs=1``) they come in order; with ``jobs > 1`` worker processes, or on
-    a Dask cluster (``scheduler``: an address or ``local:N``, see ``sciltl.experiments.distributed``)
-    they come as they finish. Each result is the same whatever runs it. Closing the generator
-    (or an exception in the consumer, such as ``KeyboardInterrupt``) stops the workers."""
+    a Dask cluster (``scheduler``: an address or ``local:N``, see
+    ``sciltl.experiments.distributed``) they come as they finish. Each result is the same
+    whatever runs it. Closing the generator (or an exception in the consumer, such as
+    ``KeyboardInterrupt``) stops the workers."""
     settings = settings or MCTSSettings()
     cl = labeling if isinstance(labeling, CompiledLabeling) \
         else compile_labeling(labeling, model.n_states)
@@ -58,7 +58,6 @@ def iter_episodes(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
     if todo and scheduler is None:
         warm_up(model, cl, dfa, settings)
     if scheduler is not None:
-
         with DaskEngine(scheduler) as engine:
             yield from engine.episodes(model, cl, dfa, settings, todo, seed, horizon)
     elif jobs <= 1 or len(todo) <= 1:
@@ -76,7 +75,6 @@ def _pool_episodes(model, cl, dfa, settings, todo: list[int], seed: int, horizon
     """Episodes on local worker processes. A worker that dies (killed, out of memory) breaks
     the pool: the episodes it had not returned are run again on a new pool, and since an
     episode depends only on its index, the rerun gives the result the lost run would have."""
-
     methods = mp.get_all_start_methods()
     ctx = mp.get_context("fork" if "fork" in methods else "spawn")
     left = list(todo)
@@ -121,6 +119,8 @@ def _pool_episodes(model, cl, dfa, settings, todo: list[int], seed: int, horizon
 
 @dataclass
 class ExperimentResult:
+    """An experiment's runs (in run order) and what decided them."""
+
     settings: MCTSSettings
     seed: int
     horizon: int
@@ -128,6 +128,7 @@ class ExperimentResult:
     wall_time: float
 
     def summary(self) -> dict:
+        """``stats.summarize`` of the runs, with the settings, seed, horizon and wall time."""
         d = summarize(self.results)
         d.update(settings=self.settings.as_dict(), seed=self.seed, horizon=self.horizon,
                  wall_time=self.wall_time)

@@ -23,15 +23,22 @@ from __future__ import annotations
 import csv
 import itertools
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
+import yaml
+
+from sciltl.compiler.frontend import compile_file
+from sciltl.compiler.labeling import lower
 from sciltl.errors import SciltlError
-from sciltl.runtime.limits import MCTSSettings
+from sciltl.experiments.distributed import DaskEngine
 from sciltl.experiments.executors import ExperimentResult, iter_episodes
-from sciltl.runtime.limits import check_limits
+from sciltl.experiments.store import write_json_atomic
+from sciltl.runtime.labeling_eval import compile_labeling
+from sciltl.runtime.limits import MCTSSettings, check_limits
 
 # The synth options a sweep may set or vary, with their type checks.
 _ROLLOUTS = ("uniform", "greedy")
@@ -123,8 +130,6 @@ def _const_text(path: Path, name: str, v: Any) -> str:
 
 def load_plan(path: str | Path) -> SweepPlan:
     """Read and check a sweep file; every mistake is a ``SciltlError`` naming the key."""
-    import yaml
-
     path = Path(path)
     try:
         doc = yaml.safe_load(path.read_text(encoding="utf-8"))
@@ -216,6 +221,8 @@ def _option(path: Path, where: str, key: str, v: Any) -> Any:
 
 @dataclass
 class SweepResult:
+    """The rows of the points run so far; ``complete`` is false after an interruption."""
+
     plan: SweepPlan
     rows: list[dict] = field(default_factory=list)
     complete: bool = True
@@ -226,19 +233,12 @@ def run_sweep(plan: SweepPlan, jobs: int | None = None, scheduler: str | None = 
               result: SweepResult | None = None) -> SweepResult:
     """Run every grid point; ``progress(done, total, row)`` after each. Rows are appended to
     ``result`` as points finish, so a caller that catches ``KeyboardInterrupt`` keeps them."""
-    from sciltl.compiler.frontend import compile_file
-    from sciltl.compiler.labeling import lower
-    from sciltl.runtime.labeling_eval import compile_labeling
-
     jobs = plan.jobs if jobs is None else jobs
     scheduler = plan.scheduler if scheduler is None else scheduler
     result = result or SweepResult(plan)
     compiled: dict[tuple, tuple] = {}
     points = plan.points()
-    engine = None
-    if scheduler is not None:
-        from sciltl.experiments.distributed import DaskEngine
-        engine = DaskEngine(scheduler)
+    engine = DaskEngine(scheduler) if scheduler is not None else None
     try:
         for n, point in enumerate(points):
             opts = dict(plan.fixed)
@@ -292,9 +292,6 @@ def run_sweep(plan: SweepPlan, jobs: int | None = None, scheduler: str | None = 
 
 def write_tables(res: SweepResult, out: Path) -> tuple[Path, Path]:
     """``sweep.csv`` and ``sweep.json`` in ``out`` (both written atomically)."""
-    from sciltl.experiments.store import write_json_atomic
-    import os
-
     out.mkdir(parents=True, exist_ok=True)
     plan = res.plan
     doc = {"sweep": str(plan.path), "file": str(plan.file), "spec": plan.spec,
@@ -318,6 +315,7 @@ def write_tables(res: SweepResult, out: Path) -> tuple[Path, Path]:
 def plot_sweep(res: SweepResult, path: Path) -> None:
     """Success rate against each axis with its Wilson band; one line per combination of the
     other axes (at most 8 lines per panel, the rest summarized in the table)."""
+    # Lazy: matplotlib takes a second to import and only the plot needs it.
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt

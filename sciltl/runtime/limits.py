@@ -6,7 +6,6 @@ from dataclasses import asdict, dataclass
 from sciltl.core.model import Model
 from sciltl.errors import SciltlError
 
-
 # The search tree grows by one node per simulation (SEMANTICS §8) and the engine doubles its
 # arrays when full, so a decision of ``sims`` simulations holds at most ``sims + 1`` nodes
 # (plus what ``reuse`` keeps) in arrays of up to twice that. Each node costs
@@ -34,7 +33,6 @@ class MCTSSettings:
     """Search settings (SEMANTICS §8). ``time_budget`` (seconds per decision) replaces ``sims``
     when set; runs are then no longer reproducible bit for bit."""
 
-
     sims: int = 2000
     depth: int = 20
     c: float = 1.0
@@ -43,6 +41,6 @@ class MCTSSettings:
     time_budget: float | None = None
     greedy_eps: float = 0.25        # 'greedy' rollouts: chance of a uniform action instead
 
-
     def as_dict(self) -> dict:
+        """The settings as a plain dict (for JSON)."""
         return asdict(self)

@@ -31,10 +31,10 @@ from sciltl.core.model import Model
 from sciltl.runtime.belief import SparseBelief
 from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
 from sciltl.runtime.limits import MAX_TREE_NODES
-from sciltl.runtime.product import dfa_distance
 from sciltl.runtime.mcts.kernels import (
-    ST_ACCEPT, ST_RUNNING, ST_STUCK, ST_TRAP, DFAArrays, LabelArrays, ModelArrays, Scratch,
-    Tree, _bupdate, _letter, _new_root, _reroot, _rollouts, _search)
+    ST_ACCEPT, ST_RUNNING, ST_STUCK, ST_TRAP, DFAArrays, LabelArrays, ModelArrays, Scratch, Tree,
+    _bupdate, _letter, _new_root, _reroot, _rollouts, _search)
+from sciltl.runtime.product import dfa_distance
 
 __all__ = ["ROLLOUTS", "ST_ACCEPT", "ST_RUNNING", "ST_STUCK", "ST_TRAP", "MCTSEngine",
            "compiled_letter", "compiled_update", "dfa_arrays", "labeling_arrays",
@@ -74,7 +74,7 @@ def model_arrays(model: Model) -> ModelArrays:
         if A else np.zeros(0, np.int32)
     T_p = np.concatenate([np.asarray(x, dtype=np.float64) for x in model.T_probs]) \
         if A else np.zeros(0)
-    O = np.ascontiguousarray(model.O, dtype=np.float64)  # noqa: E741 (SEMANTICS' O)
+    O = np.ascontiguousarray(model.O, dtype=np.float64)
     # O[a, :, o] contiguous for updates, one copy per distinct observation matrix (a model
     # whose sensor ignores the action, like the drone's, keeps one: a fifth of the memory).
     o_act = np.zeros(A, np.int64)
@@ -163,6 +163,7 @@ def dfa_arrays(dfa: DFA) -> DFAArrays:
 
 
 def _scratch(S: int, A: int, cl: CompiledLabeling) -> Scratch:
+    """The work arrays for ``S`` states, ``A`` actions and the labeling ``cl``."""
     na = max(cl.n_atoms, 1)
     return Scratch(acc=np.zeros(S), ones=np.ones(S), rb_idx=np.zeros(2 * S, np.int32),
                    rb_p=np.zeros(2 * S), val=np.zeros(na), cnt=np.zeros(na, np.int64),
@@ -173,6 +174,7 @@ def _scratch(S: int, A: int, cl: CompiledLabeling) -> Scratch:
 
 
 def _tree(nodes: int, pool: int, A: int) -> Tree:
+    """An empty tree with room for ``nodes`` nodes and ``pool`` belief entries."""
     return Tree(node_q=np.zeros(nodes, np.int32), node_status=np.zeros(nodes, np.int8),
                 node_N=np.zeros(nodes, np.int64), node_boff=np.zeros(nodes, np.int64),
                 node_blen=np.zeros(nodes, np.int32), node_obs=np.zeros(nodes, np.int32),

@@ -48,7 +48,7 @@ class ModelArrays(NamedTuple):
     E_lo: np.ndarray     # int64 (A, S): each row's lowest successor (S for an empty row)
     E_hi: np.ndarray     # int64 (A, S): its highest (-1 for an empty row)
     ell: bool            # whether the padded rows are used (else the CSR)
-    O: np.ndarray        # noqa: E741 (SEMANTICS' O). float64 (A, S, Z): O[a, s', o]
+    O: np.ndarray        # float64 (A, S, Z): O[a, s', o]
     Ot: np.ndarray       # float64 (M, Z, S): O[a, :, o] contiguous, per distinct matrix
     o_act: np.ndarray    # int64 (A,): the matrix of Ot that action a uses
     avail: np.ndarray    # uint8 (A, S): 0 where a is unavailable in s ((1, 1) when none are)
@@ -298,12 +298,13 @@ def _update(bidx, bp, boff, blen, scale, a, o, model, acc, didx, dp, doff):
     """One pass of the exact belief update: ``v(j) = O(a, j, o) · Σ_s scale·b(s) T(s, a, j)``
     for the states ``j`` with ``v(j) > 0``, written unnormalized at ``d[doff:]``.
 
-    A specialised copy of the reference ``sciltl.runtime.belief.update`` (``predict``, then
-    the likelihoods, then the total), which tests hold it to. Per successor it forms the same
-    products and adds them in the same order (support order, then row order), so the
-    unnormalized ``v`` are those of the reference bit for bit; the total is summed in another
-    order (four lanes over the index range, or the order first reached, against numpy's
-    pairwise sum), so the normalized posterior can differ from it in the last bits.
+    A specialised copy of the reference ``sciltl.runtime.belief.update`` (the predicted mass
+    times the observation likelihoods, over their sum), which tests/test_mcts_kernels.py
+    holds it to. Per successor it forms the same products and adds them in the same order
+    (support order, then row order), so the support and the unnormalized ``v`` are the
+    reference's bit for bit; the total is summed in another order (four lanes over the index
+    range, or the order first reached, against numpy's pairwise sum), so the normalized
+    posterior can differ from the reference's in the last bits.
 
     Returns ``(n, tot, vmax, vmin)``: the support size, ``Σ_j v(j)`` and the largest and
     smallest ``v(j)``, so the caller can normalize or judge labels by ``v / tot``; ``n = 0``
@@ -528,7 +529,7 @@ def _sample_T(s, a, T_ptr, T_idx, T_p, st):
 
 
 @njit(cache=True, inline="always")
-def _sample_O(a, s2, O, st):  # noqa: E741 (SEMANTICS' O)
+def _sample_O(a, s2, O, st):
     u = _rand(st)
     Z = O.shape[2]
     last = 0
@@ -620,7 +621,7 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, model, lab, 
     E_p = model.E_p
     E_lo = model.E_lo
     E_hi = model.E_hi
-    O = model.O  # noqa: E741 (SEMANTICS' O)
+    O = model.O
     Ot = model.Ot
     o_act = model.o_act
     ell = model.ell
@@ -760,7 +761,7 @@ def _search(n_sims, dmax, c, policy, geps, model, lab, dfa, scr, tree, path, cdf
     T_ptr = model.T_ptr
     T_idx = model.T_idx
     T_p = model.T_p
-    O = model.O  # noqa: E741 (SEMANTICS' O)
+    O = model.O
     avail = model.avail
     has_avail = model.has_avail
     delta = dfa.delta

@@ -147,7 +147,8 @@ def formulas(max_leaves: int = 10):
             st.builds(ltl.Implies, ch, ch), st.builds(ltl.Iff, ch, ch),
             st.builds(ltl.Until, ch, ch), st.builds(ltl.Release, ch, ch),
             st.builds(ltl.WeakUntil, ch, ch),
-            st.builds(ltl.BoundedEventually, st.integers(0, 3), ch))
+            st.builds(ltl.BoundedEventually, st.integers(0, 3), ch),
+            st.builds(ltl.BoundedAlways, st.integers(0, 3), ch))
 
     return st.recursive(leaves, extend, max_leaves=max_leaves)
 
@@ -184,6 +185,7 @@ def cosafe_formulas(max_leaves: int = 10):
                          st.builds(ltl.Next, ch), st.builds(ltl.Until, ch, ch),
                          st.builds(ltl.Eventually, ch),
                          st.builds(ltl.BoundedEventually, st.integers(0, 3), ch),
+                         st.builds(ltl.BoundedAlways, st.integers(0, 3), ch),
                          # negations that NNF turns back into co-safe operators
                          st.builds(lambda x: ltl.Not(ltl.Always(ltl.Not(x))), ch),
                          st.builds(lambda x, y: ltl.Not(ltl.Release(ltl.Not(x), ltl.Not(y))),

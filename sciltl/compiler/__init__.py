@@ -1,1 +1,1 @@
-"""The sciltl compiler: parse -> AST -> check -> NNF -> abstraction -> DFA."""
+"""The sciltl compiler: parse -> AST -> check -> desugar + NNF -> abstraction -> DFA."""

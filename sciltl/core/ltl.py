@@ -1,15 +1,16 @@
 """Temporal formulas as plain, immutable data.
 
 One datatype serves every pass: the checker builds it from a spec (leaves are ``Atom``s that hold
-belief predicates), NNF rewrites it, the abstraction replaces temporal-free parts by ``Prop``s, and
-the DFA backends read it. Spans never take part in equality, so rewritten formulas compare by
-structure.
+belief predicates), desugaring and NNF rewrite it (``sciltl.compiler.passes``), the abstraction
+replaces temporal-free parts by ``Prop``s, and the DFA backends read it. Spans never take part in
+equality, so rewritten formulas compare by structure. ``NODES`` lists the node classes; every
+dispatch over them raises ``unknown_node`` on any other class.
 """
 from __future__ import annotations
 
 import re
 from dataclasses import dataclass, field
-from typing import Any, Iterator
+from typing import Any, Callable, Iterator, TypeVar
 
 from sciltl.errors import Span
 
@@ -42,7 +43,7 @@ class Prop(Formula):
 
 @dataclass(frozen=True)
 class Atom(Formula):
-    """A belief predicate (temporal-free); ``pred`` is a ``sciltl.compiler.check.predicates`` value."""
+    """A belief predicate (temporal-free): a ``sciltl.compiler.check.predicates`` value."""
 
     pred: Any
     span: Span | None = _span()
@@ -121,9 +122,7 @@ class Always(_Unary):
 
 
 @dataclass(frozen=True)
-class BoundedEventually(Formula):
-    """``F[<=k] arg``: ``arg`` holds within ``k`` steps (sugar for nested ``X``/``|``)."""
-
+class _Bounded(Formula):
     bound: int
     arg: Formula
     span: Span | None = _span()
@@ -132,27 +131,81 @@ class BoundedEventually(Formula):
         return (self.arg,)
 
 
-TEMPORAL = (Next, WeakNext, Until, Release, WeakUntil, Eventually, Always, BoundedEventually)
+class BoundedEventually(_Bounded):
+    """``F[<=k] arg``: ``arg`` holds at one of the next ``k + 1`` positions (this one included)."""
+
+
+class BoundedAlways(_Bounded):
+    """``G[<=k] arg``: the next ``k + 1`` positions exist and ``arg`` holds at each of them.
+
+    It is ``!F[<=k] !arg`` on infinite words, where NNF needs it; on a finite trace that ends
+    within ``k`` steps it is false (strong next), as the unrolling ``arg & X(arg & X(...))``."""
+
+
+TEMPORAL = (Next, WeakNext, Until, Release, WeakUntil, Eventually, Always, BoundedEventually,
+            BoundedAlways)
+_LEAVES = (Const, Prop, Atom)
+_ONE_CHILD = (Not, Next, WeakNext, Eventually, Always)
+_TWO_CHILDREN = (And, Or, Implies, Iff, Until, Release, WeakUntil)
+_BOUNDED_NODES = (BoundedEventually, BoundedAlways)
+# Every node class (subclasses count as their class); each dispatch over formula classes handles
+# exactly these and raises ``unknown_node`` on anything else.
+NODES = _LEAVES + _ONE_CHILD + _TWO_CHILDREN + _BOUNDED_NODES
+
+
+def unknown_node(f: object) -> TypeError:
+    """The error a dispatch over formula classes raises on a class it does not know."""
+    return TypeError(f"unknown formula node {type(f).__name__}")
 
 
 def rebuild(f: Formula, children: tuple[Formula, ...]) -> Formula:
     """The same node with new children (span kept)."""
-    if isinstance(f, _Binary):
-        return type(f)(children[0], children[1], span=f.span)
-    if isinstance(f, (Not, _Unary)):
+    if isinstance(f, _LEAVES):
+        return f
+    if isinstance(f, _ONE_CHILD):
         return type(f)(children[0], span=f.span)
-    if isinstance(f, BoundedEventually):
-        return BoundedEventually(f.bound, children[0], span=f.span)
-    return f
+    if isinstance(f, _TWO_CHILDREN):
+        return type(f)(children[0], children[1], span=f.span)
+    if isinstance(f, _BOUNDED_NODES):
+        return type(f)(f.bound, children[0], span=f.span)
+    raise unknown_node(f)
 
 
 def walk(f: Formula) -> Iterator[Formula]:
-    """Pre-order traversal."""
+    """Pre-order traversal (a shared subformula is visited once per occurrence)."""
     stack = [f]
     while stack:
         g = stack.pop()
+        if not isinstance(g, NODES):
+            raise unknown_node(g)
         yield g
         stack.extend(reversed(g.children()))
+
+
+R = TypeVar("R")
+
+
+def fold(f: Formula, fn: Callable[[Formula, tuple[R, ...]], R]) -> R:
+    """``fn(node, results of its children)`` bottom-up, without recursion.
+
+    Each distinct node object is visited once, so a formula that shares subformulas (the
+    unrolling of ``F[<=k]`` shares its argument across the ``k`` levels) costs its number of
+    objects, not of its tree size, and any depth is fine."""
+    done: dict[int, R] = {}
+    stack: list[tuple[Formula, bool]] = [(f, False)]
+    while stack:
+        g, ready = stack.pop()
+        if id(g) in done:
+            continue
+        if not isinstance(g, NODES):
+            raise unknown_node(g)
+        kids = g.children()
+        if ready:
+            done[id(g)] = fn(g, tuple(done[id(c)] for c in kids))
+        else:
+            stack.append((g, True))
+            stack.extend((c, False) for c in reversed(kids) if id(c) not in done)
+    return done[id(f)]
 
 
 def is_temporal_free(f: Formula) -> bool:
@@ -182,7 +235,8 @@ def disj(*fs: Formula) -> Formula:
     return out if out is not None else Const(False)
 
 
-# Precedence, loosest first: <-> , -> (right assoc), | , & , U R W (right assoc), unary ! X WX F G F[<=k].
+# Precedence, loosest first: <-> , -> (right assoc), | , & , U R W (right assoc), then the unary
+# ! X WX F G F[<=k] G[<=k].
 _BIN = {Iff: ("<->", 1), Implies: ("->", 2), Or: ("|", 3), And: ("&", 4),
         Until: ("U", 5), Release: ("R", 5), WeakUntil: ("W", 5)}
 _UN = {Not: "!", Next: "X", WeakNext: "WX", Eventually: "F", Always: "G"}
@@ -206,11 +260,15 @@ def to_text(f: Formula, leaf: Any = None) -> str:
             return f"({s})" if ctx > 0 and not _SIMPLE.fullmatch(s) else s
         if isinstance(g, BoundedEventually):
             return f"F[<={g.bound}] " + go(g.arg, 6)
+        if isinstance(g, BoundedAlways):
+            return f"G[<={g.bound}] " + go(g.arg, 6)
         if type(g) in _UN:
             op = _UN[type(g)]
             inner = go(g.children()[0], 6)
             sep = "" if op == "!" else " "
             return op + sep + inner
+        if type(g) not in _BIN:
+            raise unknown_node(g)
         op, prec = _BIN[type(g)]
         right_assoc = type(g) in (Implies, Until, Release, WeakUntil)
         # Iff is non-associative in our grammar, so both sides bind tighter.

@@ -9,8 +9,8 @@ from __future__ import annotations
 from typing import Callable, Sequence
 
 from sciltl.core.ltl import (
-    Always, And, Atom, BoundedEventually, Const, Eventually, Formula, Iff, Implies, Next, Not, Or,
-    Prop, Release, Until, WeakNext, WeakUntil)
+    Always, And, Atom, BoundedAlways, BoundedEventually, Const, Eventually, Formula, Iff, Implies,
+    Next, Not, Or, Prop, Release, Until, WeakNext, WeakUntil, unknown_node)
 
 Letter = frozenset  # of proposition names
 
@@ -47,41 +47,53 @@ def eval_lasso(f: Formula, prefix: Sequence, loop: Sequence,
         return sat
 
     def ev(g: Formula) -> list[bool]:
-        if isinstance(g, Const):
-            return [g.value] * n
-        if isinstance(g, (Prop, Atom)):
-            return _leaf(g, letters, atom)
-        if isinstance(g, Not):
-            return [not x for x in ev(g.arg)]
-        if isinstance(g, (Next, WeakNext)):
-            a = ev(g.arg)
-            return [a[succ[i]] for i in range(n)]
-        if isinstance(g, Eventually):
-            return until([True] * n, ev(g.arg))
-        if isinstance(g, Always):
-            return release([False] * n, ev(g.arg))
-        if isinstance(g, BoundedEventually):
-            a = ev(g.arg)
-            sat = a
-            for _ in range(g.bound):
-                sat = [a[i] or sat[succ[i]] for i in range(n)]
-            return sat
-        a, b = ev(g.left), ev(g.right)
-        if isinstance(g, And):
-            return [x and y for x, y in zip(a, b)]
-        if isinstance(g, Or):
-            return [x or y for x, y in zip(a, b)]
-        if isinstance(g, Implies):
-            return [(not x) or y for x, y in zip(a, b)]
-        if isinstance(g, Iff):
-            return [x == y for x, y in zip(a, b)]
-        if isinstance(g, Until):
-            return until(a, b)
-        if isinstance(g, Release):
-            return release(a, b)
-        if isinstance(g, WeakUntil):
-            return release(b, [x or y for x, y in zip(a, b)])
-        raise TypeError(f"unknown formula node {type(g).__name__}")
+        match g:
+            case Const():
+                return [g.value] * n
+            case Prop() | Atom():
+                return _leaf(g, letters, atom)
+            case Not():
+                return [not x for x in ev(g.arg)]
+            case Next() | WeakNext():
+                a = ev(g.arg)
+                return [a[succ[i]] for i in range(n)]
+            case Eventually():
+                return until([True] * n, ev(g.arg))
+            case Always():
+                return release([False] * n, ev(g.arg))
+            case BoundedEventually() | BoundedAlways():
+                # Position i looks at i, succ(i), ..., k steps on: k + 1 positions.
+                a = ev(g.arg)
+                some = isinstance(g, BoundedEventually)
+                sat = a
+                for _ in range(g.bound):
+                    sat = [(a[i] or sat[succ[i]]) if some else (a[i] and sat[succ[i]])
+                           for i in range(n)]
+                return sat
+            case And() | Or() | Implies() | Iff() | Until() | Release() | WeakUntil():
+                a, b = ev(g.left), ev(g.right)
+            case _:
+                raise unknown_node(g)
+        match g:
+            case And():
+                return [x and y for x, y in zip(a, b)]
+            case Or():
+                return [x or y for x, y in zip(a, b)]
+            case Implies():
+                return [(not x) or y for x, y in zip(a, b)]
+            case Iff():
+                return [x == y for x, y in zip(a, b)]
+            case Until():
+                return until(a, b)
+            case Release():
+                return release(a, b)
+            case WeakUntil():
+                # a W b: a holds until b, or forever (the greatest fixpoint of b | a & X(a W b)).
+                sat = [True] * n
+                for _ in range(n + 1):
+                    sat = [b[i] or (a[i] and sat[succ[i]]) for i in range(n)]
+                return sat
+        raise unknown_node(g)
 
     return ev(f)[0]
 
@@ -89,65 +101,66 @@ def eval_lasso(f: Formula, prefix: Sequence, loop: Sequence,
 def eval_finite(f: Formula, trace: Sequence, atom: Callable | None = None) -> bool:
     """Whether the non-empty finite trace satisfies ``f`` under LTLf semantics.
 
-    ``X`` is strong next (false at the last position), ``WX`` weak next (true there)."""
+    ``X`` is strong next (false at the last position), ``WX`` weak next (true there);
+    ``F[<=k]`` looks at the positions ``i..i+k`` that exist, ``G[<=k]`` needs all of them to
+    exist (strong, as ``a & X(a & ...)``)."""
     letters = list(trace)
     n = len(letters)
     if n == 0:
         raise ValueError("LTLf traces are non-empty")
 
     def ev(g: Formula) -> list[bool]:
-        if isinstance(g, Const):
-            return [g.value] * n
-        if isinstance(g, (Prop, Atom)):
-            return _leaf(g, letters, atom)
-        if isinstance(g, Not):
-            return [not x for x in ev(g.arg)]
-        if isinstance(g, Next):
-            a = ev(g.arg)
-            return [i + 1 < n and a[i + 1] for i in range(n)]
-        if isinstance(g, WeakNext):
-            a = ev(g.arg)
-            return [i + 1 >= n or a[i + 1] for i in range(n)]
-        if isinstance(g, (Eventually, Always, BoundedEventually)):
-            a = ev(g.arg)
-            out = [False] * n
-            acc = isinstance(g, Always)
-            for i in range(n - 1, -1, -1):
-                if isinstance(g, Eventually):
-                    acc = a[i] or acc
-                elif isinstance(g, Always):
-                    acc = a[i] and acc
-                else:
-                    acc = any(a[i:min(n, i + g.bound + 1)])
-                out[i] = acc
-            return out
-        a, b = ev(g.left), ev(g.right)
-        if isinstance(g, And):
-            return [x and y for x, y in zip(a, b)]
-        if isinstance(g, Or):
-            return [x or y for x, y in zip(a, b)]
-        if isinstance(g, Implies):
-            return [(not x) or y for x, y in zip(a, b)]
-        if isinstance(g, Iff):
-            return [x == y for x, y in zip(a, b)]
+        match g:
+            case Const():
+                return [g.value] * n
+            case Prop() | Atom():
+                return _leaf(g, letters, atom)
+            case Not():
+                return [not x for x in ev(g.arg)]
+            case Next():
+                a = ev(g.arg)
+                return [i + 1 < n and a[i + 1] for i in range(n)]
+            case WeakNext():
+                a = ev(g.arg)
+                return [i + 1 >= n or a[i + 1] for i in range(n)]
+            case BoundedEventually():
+                a = ev(g.arg)
+                return [any(a[i:min(n, i + g.bound + 1)]) for i in range(n)]
+            case BoundedAlways():
+                a = ev(g.arg)
+                return [i + g.bound < n and all(a[i:i + g.bound + 1]) for i in range(n)]
+            case Eventually() | Always():
+                a = ev(g.arg)
+                out = [False] * n
+                acc = isinstance(g, Always)
+                for i in range(n - 1, -1, -1):
+                    acc = (a[i] or acc) if isinstance(g, Eventually) else (a[i] and acc)
+                    out[i] = acc
+                return out
+            case And() | Or() | Implies() | Iff() | Until() | Release() | WeakUntil():
+                a, b = ev(g.left), ev(g.right)
+            case _:
+                raise unknown_node(g)
+        match g:
+            case And():
+                return [x and y for x, y in zip(a, b)]
+            case Or():
+                return [x or y for x, y in zip(a, b)]
+            case Implies():
+                return [(not x) or y for x, y in zip(a, b)]
+            case Iff():
+                return [x == y for x, y in zip(a, b)]
+        # The fixpoints, from the last position back: U is the least (false after the end),
+        # R and W the greatest (true after the end).
         out = [False] * n
-        if isinstance(g, Until):
-            acc = False
-            for i in range(n - 1, -1, -1):
-                acc = b[i] or (a[i] and acc)
-                out[i] = acc
-        elif isinstance(g, Release):
-            acc = True
-            for i in range(n - 1, -1, -1):
-                acc = b[i] and (a[i] or acc)
-                out[i] = acc
-        elif isinstance(g, WeakUntil):
-            acc = True
-            for i in range(n - 1, -1, -1):
-                acc = b[i] or (a[i] and acc)
-                out[i] = acc
-        else:
-            raise TypeError(f"unknown formula node {type(g).__name__}")
+        acc = not isinstance(g, Until)
+        for i in range(n - 1, -1, -1):
+            match g:
+                case Until() | WeakUntil():
+                    acc = b[i] or (a[i] and acc)
+                case Release():
+                    acc = b[i] and (a[i] or acc)
+            out[i] = acc
         return out
 
     return ev(f)[0]

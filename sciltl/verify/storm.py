@@ -21,6 +21,7 @@ from typing import Any
 
 import numpy as np
 
+from sciltl.compiler.passes.desugar import desugar_all
 from sciltl.core import ltl
 from sciltl.errors import SciltlError
 from sciltl.runtime.belief import SparseBelief
@@ -129,38 +130,38 @@ def to_storm(model: Model, labels: np.ndarray, names: list[str]) -> Any:
     return SparseMdp(SparseModelComponents(transition_matrix=matrix, state_labeling=lab))
 
 
+_STORM_UNARY = {ltl.Not: "!", ltl.Next: "X ", ltl.Eventually: "F "}
+_STORM_BINARY = {ltl.And: "&", ltl.Or: "|", ltl.Until: "U"}
+
+
 def ltl_formula(f: ltl.Formula, names: dict[str, str]) -> str:
     """An abstract (Prop-leaved) co-safe formula in Storm's PRISM-style LTL, fully
-    parenthesised (Storm parses ``X "a" & "b"`` as ``X ("a" & "b")``). ``F[<=k]`` is unrolled
-    into nested ``X``: bounded operators are not allowed inside Storm's LTL formulas."""
-
-    def go(g: ltl.Formula) -> str:
-        if isinstance(g, ltl.Const):
-            return "true" if g.value else "false"
-        if isinstance(g, ltl.Prop):
-            return f'"{names[g.name]}"'
-        if isinstance(g, ltl.Not):
-            return f"!({go(g.arg)})"
-        if isinstance(g, ltl.And):
-            return f"({go(g.left)}) & ({go(g.right)})"
-        if isinstance(g, ltl.Or):
-            return f"({go(g.left)}) | ({go(g.right)})"
-        if isinstance(g, ltl.Next):
-            return f"X ({go(g.arg)})"
-        if isinstance(g, ltl.Eventually):
-            return f"F ({go(g.arg)})"
-        if isinstance(g, ltl.Until):
-            return f"({go(g.left)}) U ({go(g.right)})"
-        if isinstance(g, ltl.BoundedEventually):
-            a = go(g.arg)
-            out = a
-            for _ in range(g.bound):
-                out = f"({a}) | (X ({out}))"
-            return out
-        raise SciltlError(f"the Storm bridge takes co-safe formulas over & | X U F; got "
-                          f"{type(g).__name__}")
-
-    return go(f)
+    parenthesised (Storm parses ``X "a" & "b"`` as ``X ("a" & "b")``). Bounded operators are not
+    allowed inside Storm's LTL formulas, so ``desugar_all`` writes them out as nested ``X`` first
+    (and ``->``, ``<->``, ``W`` by the core operators); the text is printed with an explicit
+    stack, as the unrolling is as deep as its bound."""
+    out: list[str] = []
+    stack: list[str | ltl.Formula] = [desugar_all(f)]
+    while stack:
+        g = stack.pop()
+        if isinstance(g, str):
+            out.append(g)
+            continue
+        match g:
+            case ltl.Const():
+                out.append("true" if g.value else "false")
+            case ltl.Prop():
+                out.append(f'"{names[g.name]}"')
+            case ltl.Not() | ltl.Next() | ltl.Eventually():
+                stack += [")", g.arg, _STORM_UNARY[type(g)] + "("]
+            case ltl.And() | ltl.Or() | ltl.Until():
+                stack += [")", g.right, f") {_STORM_BINARY[type(g)]} (", g.left, "("]
+            case ltl.Atom() | ltl.WeakNext() | ltl.Always() | ltl.Release():
+                raise SciltlError(f"the Storm bridge takes co-safe formulas over & | X U F "
+                                  f"F[<=k] G[<=k] over propositions; got {type(g).__name__}")
+            case _:
+                raise ltl.unknown_node(g)
+    return "".join(out)
 
 
 def storm_check(mdp: Any, prop: str) -> float:
@@ -197,8 +198,9 @@ def prism_program(model: Model, labels: np.ndarray, names: list[str]) -> str:
     s0 = point_init(model)
     S = model.n_states
     acts = [a if _IDENT.match(a) else f"act{i}" for i, a in enumerate(model.actions)]
-    lines = ["mdp", "", f"// model {model.name}: state s is {', '.join(model.state_name(k) for k in range(min(S, 8)))}"
-             + (", ..." if S > 8 else ""), "module m", f"  s : [0..{S - 1}] init {s0};"]
+    shown = ", ".join(model.state_name(k) for k in range(min(S, 8))) + (", ..." if S > 8 else "")
+    lines = ["mdp", "", f"// model {model.name}: state s is {shown}", "module m",
+             f"  s : [0..{S - 1}] init {s0};"]
     for s in range(S):
         for a in range(model.n_actions):
             if not avail[a, s]:

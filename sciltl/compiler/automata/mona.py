@@ -23,10 +23,11 @@ from dataclasses import dataclass
 from typing import Sequence
 
 from sciltl.errors import SciltlError
-from sciltl.core.dfa import Cube, SymbolicDFA
+from sciltl.core.dfa import Cube, SymbolicDFA, check_deadline
 from sciltl.core.ltl import (
-    Always, And, Atom, BoundedEventually, Const, Eventually, Formula, Iff, Implies, Next, Not, Or,
-    Prop, Release, Until, WeakNext, WeakUntil)
+    Always, And, Atom, Const, Eventually, Formula, Next, Not, Or, Prop, Release, Until, WeakNext,
+    unknown_node)
+from sciltl.compiler.passes.desugar import desugar_all
 
 INSTALL_HINT = "apt-get install mona (or use --backend native)"
 
@@ -42,55 +43,60 @@ def _name(i: int) -> str:
     return f"p{i}"
 
 
+_UNARY = {Not: "!", Next: "X", WeakNext: "WX", Eventually: "F", Always: "G"}
+_BINARY = {Until: "U", Release: "R"}
+
+
 def to_ltlf2dfa_text(f: Formula, index: dict[str, int]) -> str:
-    """``f`` in ltlf2dfa's LTLf syntax, fully parenthesized, propositions renamed ``p<i>``."""
+    """``f`` in ltlf2dfa's LTLf syntax, propositions renamed ``p<i>``.
 
-    def go(g: Formula) -> str:
-        if isinstance(g, Const):
-            return "true" if g.value else "false"
-        if isinstance(g, Prop):
-            return _name(index[g.name])
-        if isinstance(g, Not):
-            return f"!({go(g.arg)})"
-        if isinstance(g, Next):
-            return f"X({go(g.arg)})"
-        if isinstance(g, WeakNext):
-            return f"WX({go(g.arg)})"
-        if isinstance(g, Eventually):
-            return f"F({go(g.arg)})"
-        if isinstance(g, Always):
-            return f"G({go(g.arg)})"
-        if isinstance(g, BoundedEventually):
-            a = go(g.arg)
-            out = a
-            for _ in range(g.bound):
-                out = f"(({a}) | X({out}))"
-            return out
-        if isinstance(g, WeakUntil):
-            # ltlf2dfa has no W: φ W ψ = (φ U ψ) | G φ.
-            a, b = go(g.left), go(g.right)
-            return f"((({a}) U ({b})) | G({a}))"
-        if isinstance(g, (And, Or)):
-            # Print associative chains n-ary: ltlf2dfa's grammar reads them flat, while nested
-            # parentheses recurse once per operand in its lark transformer (a 256-way
-            # disjunction overflows Python's stack).
-            parts, stack = [], [g]
-            while stack:
-                h = stack.pop()
-                if type(h) is type(g):
-                    stack.extend((h.right, h.left))
-                else:
-                    parts.append(f"({go(h)})")
-            return "(" + (" & " if isinstance(g, And) else " | ").join(parts) + ")"
-        ops = {Implies: "->", Iff: "<->", Until: "U", Release: "R"}
-        for cls, op in ops.items():
-            if isinstance(g, cls):
-                return f"(({go(g.left)}) {op} ({go(g.right)}))"
-        if isinstance(g, Atom):
-            raise TypeError("build_dfa needs an abstracted formula (Prop/Const leaves), got an Atom")
-        raise TypeError(f"unknown formula node {type(g).__name__}")
-
-    return go(f)
+    ``desugar_all`` first (ltlf2dfa reads only the core operators we give it; ``F[<=k]`` is
+    unrolled there). Every binary operation is parenthesized unless it is the whole argument of
+    a unary operator, whose own parentheses delimit it: ltlf2dfa's parser recurses once per
+    parenthesis level, so an unrolled ``F[<=k]`` costs one level per step. Printed with an explicit
+    stack, since the unrolled formula is as deep as its bound."""
+    out: list[str] = []
+    stack: list[str | tuple[Formula, bool]] = [(desugar_all(f), True)]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, str):
+            out.append(item)
+            continue
+        g, delimited = item
+        match g:
+            case Const():
+                out.append("true" if g.value else "false")
+            case Prop():
+                out.append(_name(index[g.name]))
+            case Not() | Next() | WeakNext() | Eventually() | Always():
+                stack += [")", (g.arg, True), _UNARY[type(g)] + "("]
+            case And() | Or():
+                # Associative chains print n-ary: ltlf2dfa's grammar reads them flat, while
+                # nesting recurses once per operand in its lark transformer (a 256-way
+                # disjunction overflows Python's stack).
+                parts: list[Formula] = []
+                todo = [g]
+                while todo:
+                    h = todo.pop()
+                    if type(h) is type(g):
+                        todo += [h.right, h.left]
+                    else:
+                        parts.append(h)
+                op = " & " if isinstance(g, And) else " | "
+                pieces: list[str | tuple[Formula, bool]] = [] if delimited else ["("]
+                for i, h in enumerate(parts):
+                    pieces += [op, (h, False)] if i else [(h, False)]
+                pieces += [] if delimited else [")"]
+                stack += reversed(pieces)
+            case Until() | Release():
+                pieces = [(g.left, False), f" {_BINARY[type(g)]} ", (g.right, False)]
+                stack += reversed(pieces if delimited else ["(", *pieces, ")"])
+            case Atom():
+                raise TypeError("build_dfa needs an abstracted formula (Prop/Const leaves), "
+                                "got an Atom")
+            case _:
+                raise unknown_node(g)
+    return "".join(out)
 
 
 _PARSER = None
@@ -247,8 +253,6 @@ def build_symbolic(formula: Formula, props: Sequence[str], timeout: float | None
                    ) -> SymbolicDFA:
     """The (unminimized) DFA of ``formula`` through ltlf2dfa + MONA; ``timeout`` bounds MONA's
     run and the reading of its output (which can take as long for a large automaton)."""
-    from sciltl.core.dfa import check_deadline
-
     deadline = None if timeout is None else time.monotonic() + timeout
     out = run_mona(mona_program(formula, props), timeout)
     check_deadline(deadline)

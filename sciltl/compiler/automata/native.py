@@ -27,9 +27,10 @@ from typing import Sequence
 from sciltl.errors import SciltlError
 from sciltl.core.dfa import DFA, EXPLICIT_MAX_PROPS, Cube, SymbolicDFA, product
 from sciltl.core.ltl import (
-    Always, And, Atom, BoundedEventually, Const, Eventually, Formula, Iff, Implies, Next, Not, Or,
-    Prop, Release, Until, WeakNext, WeakUntil, is_temporal_free)
+    Always, And, Atom, Const, Eventually, Formula, Next, Not, Or, Prop, Release, Until, WeakNext,
+    TEMPORAL, fold, unknown_node)
 from sciltl.core.ltl import props as formula_props
+from sciltl.compiler.passes.desugar import desugar, desugar_all
 
 
 class _BDD:
@@ -149,71 +150,77 @@ class _Closure:
         return self._intern((op, a, b))
 
 
+def _operands(g: Formula, pos: bool) -> tuple[tuple[Formula, bool], ...]:
+    """The (subformula, polarity) pairs the LTLf NNF of ``g`` (or ``!g``) is built from."""
+    match g:
+        case Const() | Prop():
+            return ()
+        case Not():
+            return ((g.arg, not pos),)
+        case Next() | WeakNext() | Eventually() | Always():
+            return ((g.arg, pos),)
+        case And() | Or() | Until() | Release():
+            return ((g.left, pos), (g.right, pos))
+        case Atom():
+            raise TypeError("build_dfa needs an abstracted formula (Prop/Const leaves), "
+                            "got an Atom")
+    raise unknown_node(g)
+
+
 def _nnf(f: Formula, cl: _Closure, index: dict[str, int]) -> int:
-    """The closure node of ``f`` in LTLf negation normal form."""
+    """The closure node of ``f`` in LTLf negation normal form.
+
+    ``desugar_all`` first; then the LTLf dualities, where negation turns ``X`` into ``WX`` (and
+    ``WX`` into ``X``). Built bottom-up with an explicit stack and memoised by node identity: the
+    unrolled ``F[<=k]`` is ``k`` levels deep and shares its argument across them."""
+    root = desugar_all(f)
     memo: dict[tuple[int, bool], int] = {}
-    keep: list[Formula] = []  # keeps ids stable: memo is keyed by object identity
+    stack: list[tuple[Formula, bool]] = [(root, True)]
+    while stack:
+        g, pos = stack[-1]
+        if (id(g), pos) in memo:
+            stack.pop()
+            continue
+        todo = [(h, p) for h, p in _operands(g, pos) if (id(h), p) not in memo]
+        if todo:
+            stack += todo
+            continue
+        stack.pop()
+        memo[(id(g), pos)] = _build(g, pos, cl, index, memo)
+    return memo[(id(root), True)]
 
-    def go(g: Formula, pos: bool) -> int:
-        key = (id(g), pos)
-        r = memo.get(key)
-        if r is None:
-            keep.append(g)
-            r = memo[key] = build(g, pos)
-        return r
 
-    def build(g: Formula, pos: bool) -> int:
-        if isinstance(g, Const):
+def _build(g: Formula, pos: bool, cl: _Closure, index: dict[str, int],
+           memo: dict[tuple[int, bool], int]) -> int:
+    """The closure node of ``g`` (``pos``) or ``!g``, its operands already in ``memo``."""
+
+    def sub(h: Formula, p: bool = pos) -> int:
+        return memo[(id(h), p)]
+
+    match g:
+        case Const():
             return cl.true if g.value == pos else cl.false
-        if isinstance(g, Prop):
+        case Prop():
             return cl.lit(index[g.name], pos)
-        if isinstance(g, Not):
-            return go(g.arg, not pos)
-        if isinstance(g, (And, Or)):
+        case Not():
+            return sub(g.arg, not pos)
+        case And() | Or():
             op = _AND if isinstance(g, And) == pos else _OR
-            return cl.junction(op, [go(g.left, pos), go(g.right, pos)])
-        if isinstance(g, Implies):
-            if pos:
-                return cl.junction(_OR, [go(g.left, False), go(g.right, True)])
-            return cl.junction(_AND, [go(g.left, True), go(g.right, False)])
-        if isinstance(g, Iff):
-            a, b = (go(g.left, True), go(g.right, pos))
-            na, nb = (go(g.left, False), go(g.right, not pos))
-            return cl.junction(_OR, [cl.junction(_AND, [a, b]), cl.junction(_AND, [na, nb])])
-        if isinstance(g, (Next, WeakNext)):
+            return cl.junction(op, [sub(g.left), sub(g.right)])
+        case Next() | WeakNext():
             strong = isinstance(g, Next) == pos   # !X φ = WX !φ and !WX φ = X !φ in LTLf
-            return cl.unary(_X if strong else _WX, go(g.arg, pos))
-        if isinstance(g, Until):
-            return cl.binary(_U if pos else _R, go(g.left, pos), go(g.right, pos))
-        if isinstance(g, Release):
-            return cl.binary(_R if pos else _U, go(g.left, pos), go(g.right, pos))
-        if isinstance(g, WeakUntil):
-            # φ W ψ = ψ R (φ | ψ);  !(φ W ψ) = !ψ U (!φ & !ψ)
-            a, b = go(g.left, pos), go(g.right, pos)
-            if pos:
-                return cl.binary(_R, b, cl.junction(_OR, [a, b]))
-            return cl.binary(_U, b, cl.junction(_AND, [a, b]))
-        if isinstance(g, Eventually):
-            a = go(g.arg, pos)
+            return cl.unary(_X if strong else _WX, sub(g.arg))
+        case Until():
+            return cl.binary(_U if pos else _R, sub(g.left), sub(g.right))
+        case Release():
+            return cl.binary(_R if pos else _U, sub(g.left), sub(g.right))
+        case Eventually():
+            a = sub(g.arg)
             return cl.binary(_U, cl.true, a) if pos else cl.binary(_R, cl.false, a)
-        if isinstance(g, Always):
-            a = go(g.arg, pos)
+        case Always():
+            a = sub(g.arg)
             return cl.binary(_R, cl.false, a) if pos else cl.binary(_U, cl.true, a)
-        if isinstance(g, BoundedEventually):
-            # F[<=k] φ = φ | X(φ | X(...)) with strong X; its negation uses weak X.
-            a = go(g.arg, pos)
-            out = a
-            for _ in range(g.bound):
-                if pos:
-                    out = cl.junction(_OR, [a, cl.unary(_X, out)])
-                else:
-                    out = cl.junction(_AND, [a, cl.unary(_WX, out)])
-            return out
-        if isinstance(g, Atom):
-            raise TypeError("build_dfa needs an abstracted formula (Prop/Const leaves), got an Atom")
-        raise TypeError(f"unknown formula node {type(g).__name__}")
-
-    return go(f, True)
+    raise unknown_node(g)
 
 
 class _Progression:
@@ -236,7 +243,8 @@ class _Progression:
     def tick(self) -> None:
         """Check the deadline now and then: one state's progression can itself take long."""
         self._ticks += 1
-        if self.deadline is not None and not self._ticks & 1023 and time.monotonic() > self.deadline:
+        if self.deadline is not None and not self._ticks & 1023 \
+                and time.monotonic() > self.deadline:
             raise SciltlError(f"native DFA construction exceeded the timeout of {self.timeout} s")
 
     def obligation(self, strong: bool, node: int) -> int:
@@ -361,9 +369,6 @@ def build_symbolic(formula: Formula, props: Sequence[str], timeout: float | None
     return SymbolicDFA(props, 0, accepting, trans)
 
 
-_OPS = {And: "and", Or: "or", Implies: "implies", Iff: "iff"}
-
-
 def build_dfa(formula: Formula, props: Sequence[str], timeout: float | None = 30.0) -> DFA:
     """The minimal DFA, built compositionally over the Boolean skeleton of the formula.
 
@@ -371,7 +376,9 @@ def build_dfa(formula: Formula, props: Sequence[str], timeout: float | None = 30
     progression over its own propositions and is minimized; the Boolean connectives above are
     products of minimal DFAs, minimized again. Progression alone tracks every combination of the
     conjuncts' obligations (thousands of states for LydiaSyft's conjunctions of implications
-    whose minimal DFA has five); minimizing the parts first keeps every step small."""
+    whose minimal DFA has five); minimizing the parts first keeps every step small. The
+    skeleton is read after ``desugar`` (``->``, ``<->`` are ``!``, ``&``, ``|``; the two sides of
+    a ``<->`` are shared objects, built once)."""
     props = tuple(props)
     if len(props) > EXPLICIT_MAX_PROPS:
         raise SciltlError(f"{len(props)} propositions: the explicit DFA would need 2**{len(props)} "
@@ -379,6 +386,15 @@ def build_dfa(formula: Formula, props: Sequence[str], timeout: float | None = 30
                           f"(at most {EXPLICIT_MAX_PROPS})")
     deadline = None if timeout is None else time.monotonic() + timeout
     rank = {p: i for i, p in enumerate(props)}
+    core = desugar(formula)
+    temporal: dict[int, bool] = {}
+
+    def note(g: Formula, kids: tuple[bool, ...]) -> bool:
+        temporal[id(g)] = r = isinstance(g, TEMPORAL) or any(kids)
+        return r
+
+    fold(core, note)
+    built: dict[int, DFA] = {}
 
     def left() -> float | None:
         if deadline is None:
@@ -393,15 +409,21 @@ def build_dfa(formula: Formula, props: Sequence[str], timeout: float | None = 30
         return a.with_props(union), b.with_props(union)
 
     def go(f: Formula) -> DFA:
-        if isinstance(f, Not) and not is_temporal_free(f):
+        d = built.get(id(f))
+        if d is None:
+            d = built[id(f)] = part(f)
+        return d
+
+    def part(f: Formula) -> DFA:
+        if isinstance(f, Not) and temporal[id(f)]:
             a = go(f.arg)
             left()
             return product(a, a, "not", deadline)
-        if type(f) in _OPS and not is_temporal_free(f):
+        if isinstance(f, (And, Or)) and temporal[id(f)]:
             a, b = align(go(f.left), go(f.right))
             left()
-            return product(a, b, _OPS[type(f)], deadline)
+            return product(a, b, "and" if isinstance(f, And) else "or", deadline)
         own = tuple(sorted(formula_props(f), key=rank.__getitem__))
         return build_symbolic(f, own, left()).to_dfa(deadline)
 
-    return go(formula).with_props(props)
+    return go(core).with_props(props)

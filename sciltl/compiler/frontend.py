@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Iterable, Optional
 
 from sciltl.compiler.abstraction import Abstraction, abstract
+from sciltl.compiler.automata import build_dfa, resolve_backend
 from sciltl.compiler.check.checker import CheckedProgram, Spec, check_file, check_text
 from sciltl.core.dfa import DFA
 from sciltl.errors import SciltlError
@@ -66,8 +67,6 @@ def select_spec(program: CheckedProgram, name: Optional[str]) -> Spec:
 def compile_program(program: CheckedProgram, spec: Optional[str] = None, backend: str = "auto",
                     timeout: float = 30.0) -> CompiledSpec:
     """Abstract a checked spec and build its minimal DFA."""
-    from sciltl.compiler.automata import build_dfa
-
     s = select_spec(program, spec)
     ab = abstract(s.nnf)
     chosen = resolve_backend(backend)
@@ -88,13 +87,3 @@ def compile_text(text: str, spec: Optional[str] = None, file: str = "<input>",
     """Like ``compile_file``, from a source text."""
     return compile_program(check_text(text, file, sets), spec, backend)
 
-
-def resolve_backend(backend: str) -> str:
-    """``auto`` is MONA when its binary is on PATH, else the native construction."""
-    import shutil
-
-    if backend == "auto":
-        return "mona" if shutil.which("mona") else "native"
-    if backend not in ("mona", "native"):
-        raise SciltlError(f"unknown DFA backend `{backend}` (use mona or native)")
-    return backend

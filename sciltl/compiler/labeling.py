@@ -24,9 +24,11 @@ def lower(ab: Abstraction, eps: float = DEFAULT_EPS) -> Labeling:
         if isinstance(a, LinAtom):
             rt = LinearAtom(np.asarray(a.idx, dtype=np.int64), np.asarray(a.coef, dtype=np.float64),
                             a.op, a.c)
-        else:
+        elif isinstance(a, ExtAtom):
             rt = ExtremeAtom(a.kind, np.asarray(a.idx, dtype=np.int64), a.op, a.c,
                              n_atoms=len(a.idx))
+        else:
+            raise TypeError(f"not a belief atom: {type(a).__name__}")
         index[a] = len(atoms)
         atoms.append(rt)
         return index[a]

@@ -14,15 +14,17 @@ from typing import Any, Iterator, Optional
 
 import numpy as np
 
-from sciltl.compiler.syntax import ast as A
-from sciltl.core import ltl
-from sciltl.compiler.passes.cosafe import cosafe_violations
-from sciltl.errors import Diagnostic, DiagnosticBag, SciltlError, SourceMap, Span, read_text
 from sciltl.compiler.check.evaluate import Evaluator, ModelView, Scope, V
 from sciltl.compiler.check.model_build import build_model, probe_view, skeleton
-from sciltl.compiler.passes.nnf import to_nnf
 from sciltl.compiler.check.predicates import BConst, BeliefPred
+from sciltl.compiler.passes.cosafe import cosafe_violations
+from sciltl.compiler.passes.nnf import to_nnf
+from sciltl.compiler.syntax import ast as A
+from sciltl.compiler.syntax.parser import parse, parse_expr
+from sciltl.core import ltl
 from sciltl.core.model import Model
+from sciltl.errors import Diagnostic, DiagnosticBag, SciltlError, SourceMap, Span, read_text
+from sciltl.formats import load_model
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
@@ -163,8 +165,11 @@ class Checker:
                                f"{A.name_span(first).line})", A.name_span(d))
                 continue
             seen[name] = d
-            {A.ConstDecl: consts, A.DefDecl: defs, A.PredDecl: preds, A.SpecDecl: specs,
-             A.PomdpDecl: {}}[type(d)][name] = d
+            table = {A.ConstDecl: consts, A.DefDecl: defs, A.PredDecl: preds,
+                     A.SpecDecl: specs, A.PomdpDecl: {}}.get(type(d))
+            if table is None:
+                raise TypeError(f"not a declaration: {type(d).__name__}")
+            table[name] = d
         for d in defs.values():
             if len(set(d.params)) != len(d.params):
                 self.bag.error(f"a parameter of `{d.name}` repeats", d.name_span)
@@ -201,8 +206,6 @@ class Checker:
         return Scope(self.consts, self.defs, self.symbols, where=where)
 
     def _overrides(self, consts: dict[str, A.ConstDecl]) -> dict[str, A.Expr]:
-        from sciltl.compiler.syntax.parser import parse_expr
-
         out: dict[str, A.Expr] = {}
         for name, text in self.sets.items():
             if name not in consts:
@@ -249,10 +252,6 @@ class Checker:
         return model
 
     def _load(self, path: str, span: Span | None) -> Model:
-        try:
-            from sciltl.formats import load_model
-        except ImportError as e:  # pragma: no cover - the loaders ship with the package
-            raise SciltlError(f"cannot load models from files: {e}", span) from None
         if not Path(path).exists():
             raise SciltlError(f"model file not found: {path}", span)
         return load_model(path)
@@ -358,8 +357,6 @@ def _plain(v: V) -> Any:
 def check_text(text: str, file: str = "<input>", sets: dict[str, str] | None = None,
                model_path: str | None = None) -> CheckedProgram:
     """Parse and check a source text."""
-    from sciltl.compiler.syntax.parser import parse
-
     if text.startswith("\ufeff"):
         text = text[1:]
     sources = SourceMap()

@@ -13,10 +13,11 @@ from typing import Any, Callable, Optional
 
 import numpy as np
 
+from sciltl.compiler.check.predicates import BConst, BeliefPred, ExtAtom, LinAtom, band, bor
 from sciltl.compiler.syntax import ast as A
 from sciltl.core import ltl
-from sciltl.errors import SciltlError, Span
-from sciltl.compiler.check.predicates import BConst, BeliefPred, ExtAtom, LinAtom, band, bor
+from sciltl.core.labels import holds
+from sciltl.errors import Diagnostic, SciltlError, Span
 
 MAX_EXPANSION = 200_000   # atoms a quantifier may expand to before we refuse
 MAX_CALL_DEPTH = 64
@@ -87,7 +88,6 @@ class Evaluator:
     # ---- helpers ------------------------------------------------------------------------
     @staticmethod
     def err(msg: str, node: A.Node | None, *notes: str) -> SciltlError:
-        from sciltl.errors import Diagnostic
         return SciltlError([Diagnostic(msg, getattr(node, "span", None), notes=list(notes))])
 
     def _unknown(self, name: str, node: A.Node, sc: Scope) -> SciltlError:
@@ -123,9 +123,10 @@ class Evaluator:
 
     # ---- entry ---------------------------------------------------------------------------
     def ev(self, e: A.Node, sc: Scope) -> V:
-        meth = getattr(self, "_" + type(e).__name__, None)
+        # Every expression class of the AST has its `_Class` method; anything else is a bug.
+        meth = getattr(self, "_" + type(e).__name__, None) if isinstance(e, A.Expr) else None
         if meth is None:
-            raise self.err(f"this construct cannot be used in {sc.where}", e)
+            raise TypeError(f"no evaluation for {type(e).__name__} nodes")
         return meth(e, sc)
 
     def const_value(self, e: A.Expr, sc: Scope, what: str) -> V:
@@ -193,7 +194,8 @@ class Evaluator:
                 return V("lin", LinForm(-v.data.p, -v.data.const))
             self.expect(v, ("int", "real"), e.arg, "the operand of `-`")
             return V(v.kind, -v.data)
-        # logical not
+        if e.op != "!":
+            raise TypeError(f"unknown unary operator {e.op!r}")
         if v.kind == "bool":
             return V("bool", np.logical_not(v.data))
         if v.kind == "bpred":
@@ -207,6 +209,8 @@ class Evaluator:
         op = e.op
         if op in ("U", "R", "W"):
             return self._temporal(e, sc)
+        if op not in ("&", "|", "->", "<->", "+", "-", "*", "/", "%"):
+            raise TypeError(f"unknown binary operator {op!r}")
         if op in ("&", "|", "->", "<->"):
             return self._logic(e, sc)
         a, b = self.ev(e.left, sc), self.ev(e.right, sc)
@@ -315,7 +319,6 @@ class Evaluator:
         atom = LinAtom(tuple(int(i) for i in idx), tuple(float(x) for x in lf.p[idx]), op,
                        float(c))
         if not idx.size:   # every coefficient cancelled: a constant comparison
-            from sciltl.core.labels import holds
             return V("bpred", BConst(bool(holds(op, 0.0, c))))
         return V("bpred", atom)
 
@@ -558,7 +561,8 @@ class Evaluator:
                 raise self.err(f"this quantifier would expand to {n} cases (at most "
                                f"{MAX_EXPANSION})", e)
             return [V("int", np.int64(x)) for x in range(int(lo.data), int(hi.data) + 1)]
-        assert isinstance(d, A.ListDomain)
+        if not isinstance(d, A.ListDomain):
+            raise TypeError(f"unknown quantifier domain {type(d).__name__}")
         return [self.const_value(x, sc, "a quantifier's list") for x in d.items]
 
     def _fold(self, e: A.Quant, parts: list[V]) -> V:

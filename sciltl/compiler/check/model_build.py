@@ -1,4 +1,4 @@
-"""Lower an inline ``pomdp { ... }`` model to the runtime's arrays (``sciltl.runtime.Model``).
+"""Lower an inline ``pomdp { ... }`` model to the runtime's arrays (``sciltl.core.model.Model``).
 
 Every expression is evaluated once, vectorized over all states. Before the state space is
 enumerated, the same code runs on a single probe state, so that name and type errors are found
@@ -136,6 +136,8 @@ def skeleton(decl: A.PomdpDecl, ev: Evaluator, sc: Scope, symbols: dict[str, int
             if item.which in sk.tables:
                 bag.error(f"duplicate model-level `{item.which} = ...`", item.span)
             sk.tables[item.which] = item
+        else:
+            raise TypeError(f"not a model item: {type(item).__name__}")
     sk.explicit = explicit
     if explicit and len(vars_) > 1:
         bag.error("a model either lists its `states` or declares `var`s, not both", decl.span)
@@ -168,7 +170,8 @@ def _domain(d: A.Node, info: VarInfo, ev: Evaluator, sc: Scope, new_symbol) -> N
         info.kind, info.lo, info.size = "range", lo_i, hi_i - lo_i + 1
         info.labels = tuple(range(lo_i, hi_i + 1))
         return
-    assert isinstance(d, A.EnumDomain)
+    if not isinstance(d, A.EnumDomain):
+        raise TypeError(f"not a variable domain: {type(d).__name__}")
     if len(set(d.values)) != len(d.values):
         raise ev.err(f"a value repeats in the domain of `{info.name}`", d)
     spans = d.name_spans or [d.span] * len(d.values)

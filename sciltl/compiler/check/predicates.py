@@ -149,4 +149,6 @@ def atoms_of(t: BTree) -> list[Union[LinAtom, ExtAtom]]:
         return [t]
     if isinstance(t, (BAnd, BOr)):
         return [a for x in t.args for a in atoms_of(x)]
-    return []
+    if isinstance(t, BConst):
+        return []
+    raise TypeError(f"not a belief predicate: {type(t).__name__}")

@@ -74,8 +74,9 @@ def _expr(e: A.Node) -> tuple[str, int]:
 def _qdomain(d: A.Node) -> str:
     if isinstance(d, A.RangeDomain):
         return f"{expr(d.lo, _OR)}..{expr(d.hi, _OR)}"
-    assert isinstance(d, A.ListDomain)
-    return "[" + ", ".join(expr(x) for x in d.items) + "]"
+    if isinstance(d, A.ListDomain):
+        return "[" + ", ".join(expr(x) for x in d.items) + "]"
+    raise TypeError(f"not a quantifier domain: {type(d).__name__}")
 
 
 def _choice(c) -> str:
@@ -104,8 +105,9 @@ def _stmt(s: A.Node) -> str:
 def _domain(d: A.Node) -> str:
     if isinstance(d, A.EnumDomain):
         return "{" + ", ".join(d.values) + "}"
-    assert isinstance(d, A.RangeDomain)
-    return f"{expr(d.lo, _OR)}..{expr(d.hi, _OR)}"
+    if isinstance(d, A.RangeDomain):
+        return f"{expr(d.lo, _OR)}..{expr(d.hi, _OR)}"
+    raise TypeError(f"not a variable domain: {type(d).__name__}")
 
 
 def _item(it: A.Node, ind: str) -> list[str]:

@@ -8,6 +8,8 @@ import sys
 import numpy as np
 import pytest
 
+from sciltl.compiler.automata import mona
+from sciltl.compiler.frontend import compile_text
 from sciltl.compiler.syntax import ast as A
 from sciltl.compiler.check.checker import check_file, check_text
 from sciltl.core.ltl import to_text
@@ -243,6 +245,44 @@ def test_negated_predicate_shares_its_proposition():
     ab = abstract(prog.specs["mission"].nnf)
     assert ab.props == ("located", "landed")
     assert to_text(ab.formula) == "F located & F landed & !landed U located"
+
+
+NAMED = """pomdp m {
+  var x : 0..3 = 0;
+  action up { x' = min(x + 1, 3); }
+  action down { x' = max(x - 1, 0); }
+  observations none;
+  observe { otherwise => none; }
+}
+pred foundA := P(x == 3) >= 1;
+pred Safe_1 := P(x == 0) < 0.5;
+pred p1 := P(x == 2) > 0.5;
+spec s := F foundA;
+spec t := F (foundA & Safe_1) & F p1 & !foundA U Safe_1;
+"""
+
+
+@pytest.mark.parametrize("backend", ["native", "mona"])
+def test_named_predicates_keep_their_spelling(backend, tmp_path, capsys):
+    """A proposition that is one named predicate is called by its name, in the DFA, the legend,
+    `check` and `dfa --dot`; the anonymous ones get p1, p2, ... around the names the spec uses."""
+    if backend == "mona" and mona.mona_path() is None:
+        pytest.skip("`mona` is not on PATH")
+    c = compile_text(NAMED, spec="s", backend=backend)
+    assert c.dfa.props == ("foundA",) and c.legend() == {"foundA": "P(x == 3) >= 1"}
+    assert c.accepts([set(), {"foundA"}]) and not c.accepts([set(), set()])
+    t = compile_text(NAMED, spec="t", backend=backend)
+    # The user's p1 keeps its name; the anonymous conjunction is the first free pN.
+    assert t.dfa.props == ("p2", "p1", "foundA", "Safe_1")
+    assert t.legend()["p2"] == "foundA & Safe_1" and t.legend()["p1"] == "P(x == 2) > 0.5"
+    f = tmp_path / "named.sciltl"
+    f.write_text(NAMED)
+    assert main(["check", str(f)]) == 0
+    out = capsys.readouterr().out
+    assert "1 proposition: foundA\n" in out and "4 propositions: p2, p1, foundA, Safe_1" in out
+    assert main(["dfa", str(f), "--spec", "s", "--dot", "--backend", backend]) == 0
+    dot = capsys.readouterr().out
+    assert 'label="foundA"' in dot and "p1" not in dot
 
 
 # ---- the command line ---------------------------------------------------------------------

@@ -13,7 +13,10 @@ from dataclasses import dataclass
 from sciltl.core import ltl
 from sciltl.compiler.check.predicates import BConst, BeliefPred, band, bor
 
-_IDENT = re.compile(r"[a-z][a-z0-9_]*\Z")
+# A name the user gave (a predicate, or a def's parameter standing for one) is kept as the
+# proposition's name. Both backends accept any string here: MONA sees p<i> (mona._name), the native
+# backend indices, Storm its own labels (verify.storm.label_names).
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
 @dataclass(frozen=True)
@@ -23,38 +26,59 @@ class Abstraction:
     preds: tuple[BeliefPred, ...]             # props[i] stands for preds[i]
 
     def legend(self) -> dict[str, str]:
+        """Each proposition with the predicate text it stands for."""
         return {p: q.text for p, q in zip(self.props, self.preds)}
 
 
 def _belief(f: ltl.Formula) -> BeliefPred:
     """The belief predicate of a temporal-free NNF subformula."""
-    if isinstance(f, ltl.Atom):
-        return f.pred
-    if isinstance(f, ltl.Const):
-        return BeliefPred(BConst(f.value), "true" if f.value else "false")
-    if isinstance(f, ltl.Not):  # only above atoms in NNF
-        return _belief(f.arg).negate()
-    if isinstance(f, (ltl.And, ltl.Or)):
-        a, b = _belief(f.left), _belief(f.right)
-        tree = band(a.tree, b.tree) if isinstance(f, ltl.And) else bor(a.tree, b.tree)
-        return BeliefPred(tree, ltl.to_text(f))
-    raise TypeError(f"not temporal-free: {type(f).__name__}")
+    match f:
+        case ltl.Atom():
+            return f.pred
+        case ltl.Const():
+            return BeliefPred(BConst(f.value), "true" if f.value else "false")
+        case ltl.Not():  # only above atoms in NNF
+            return _belief(f.arg).negate()
+        case ltl.And() | ltl.Or():
+            a, b = _belief(f.left), _belief(f.right)
+            tree = band(a.tree, b.tree) if isinstance(f, ltl.And) else bor(a.tree, b.tree)
+            return BeliefPred(tree, ltl.to_text(f))
+        case ltl.Prop():
+            raise TypeError(f"already abstracted: proposition {f.name!r}")
+    if isinstance(f, ltl.NODES):
+        raise TypeError(f"not temporal-free: {type(f).__name__}")
+    raise ltl.unknown_node(f)
+
+
+def _user_names(f: ltl.Formula) -> set[str]:
+    """The names of the predicates the formula's atoms were written as (``foundA``, ``!foundA``)."""
+    out = set()
+    for g in ltl.walk(f):
+        if isinstance(g, ltl.Atom):
+            t = g.pred.text[1:] if g.pred.text.startswith("!") else g.pred.text
+            if _IDENT.match(t):
+                out.add(t)
+    return out
 
 
 def abstract(nnf: ltl.Formula) -> Abstraction:
-    """Replace maximal temporal-free subformulas of an NNF formula by propositions."""
+    """Replace maximal temporal-free subformulas of an NNF formula by propositions.
+
+    A proposition that is exactly one named predicate (or its negation) is named after it;
+    the others are ``p1``, ``p2``, ... by position, skipping every name the user gave, so
+    names stay unique and a generated one never reads as a predicate of the spec."""
     props: list[str] = []
     preds: list[BeliefPred] = []
     by_tree: dict = {}
+    reserved = _user_names(nnf)
     used: set[str] = set()
 
     def name_for(pred: BeliefPred) -> str:
-        base = pred.text if _IDENT.match(pred.text) else None
-        if base is not None and base not in used:
-            used.add(base)
-            return base
+        if _IDENT.match(pred.text) and pred.text not in used:
+            used.add(pred.text)
+            return pred.text
         k = len(props) + 1
-        while f"p{k}" in used:
+        while f"p{k}" in used or f"p{k}" in reserved:
             k += 1
         used.add(f"p{k}")
         return f"p{k}"

@@ -51,7 +51,7 @@ def exact_q(model, cl, dfa, x: ProductState, depth: int) -> np.ndarray:
     def value(y: ProductState, d: int) -> float:
         if y.status == "accepted":
             return 1.0
-        if y.status == "trap" or d == 0:
+        if y.status == "violated" or d == 0:
             return 0.0
         return float(qs(y, d).max())
 

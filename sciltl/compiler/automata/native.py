@@ -286,8 +286,10 @@ class _Progression:
             r = self.obligation(False, k[1])
         elif op == _U:
             r = b.or_(self.prog(k[2]), b.and_(self.prog(k[1]), self.obligation(True, n)))
-        else:  # _R
+        elif op == _R:
             r = b.and_(self.prog(k[2]), b.or_(self.prog(k[1]), self.obligation(False, n)))
+        else:
+            raise TypeError(f"unknown closure operator {op}")
         self.prog_memo[n] = r
         return r
 

@@ -21,6 +21,7 @@ def lower(ab: Abstraction, eps: float = DEFAULT_EPS) -> Labeling:
     def atom_id(a: LinAtom | ExtAtom) -> int:
         if a in index:
             return index[a]
+        rt: LinearAtom | ExtremeAtom
         if isinstance(a, LinAtom):
             rt = LinearAtom(np.asarray(a.idx, dtype=np.int64), np.asarray(a.coef, dtype=np.float64),
                             a.op, a.c)

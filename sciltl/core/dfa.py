@@ -19,7 +19,7 @@ from __future__ import annotations
 import time
 from collections import deque
 from dataclasses import dataclass, field
-from typing import Any, Iterable, Sequence
+from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
@@ -305,8 +305,9 @@ def product(a: DFA, b: DFA, op: str, deadline: float | None = None) -> DFA:
     """The minimal DFA of ``L(a) op L(b)`` on non-empty words, ``op`` in ``and or implies iff
     xor``; also ``not`` (``b`` ignored). Both must have the same ``props``. ``deadline`` (a
     ``time.monotonic()`` value) stops a long construction with an error."""
-    ops = {"and": np.logical_and, "or": np.logical_or, "iff": np.equal, "xor": np.not_equal,
-           "implies": lambda x, y: np.logical_or(~x, y)}
+    ops: dict[str, Callable[[np.ndarray, np.ndarray], np.ndarray]] = {
+        "and": np.logical_and, "or": np.logical_or, "iff": np.equal, "xor": np.not_equal,
+        "implies": lambda x, y: np.logical_or(~x, y)}
     if op == "not":
         delta, acc = a.delta, ~a.accepting
     else:

@@ -17,20 +17,18 @@ from sciltl.errors import Span
 
 @dataclass(frozen=True)
 class Formula:
-    """Base class of temporal formulas."""
+    """Base class of temporal formulas; ``span`` is where it was written, if anywhere."""
+
+    # Excluded from equality and repr; keyword-only, so subclasses keep positional fields.
+    span: Span | None = field(default=None, compare=False, repr=False, kw_only=True)
 
     def children(self) -> tuple["Formula", ...]:
         return ()
 
 
-def _span() -> Any:
-    return field(default=None, compare=False, repr=False, kw_only=True)
-
-
 @dataclass(frozen=True)
 class Const(Formula):
     value: bool
-    span: Span | None = _span()
 
 
 @dataclass(frozen=True)
@@ -38,7 +36,6 @@ class Prop(Formula):
     """An abstract proposition, named; what the DFA's alphabet is built from."""
 
     name: str
-    span: Span | None = _span()
 
 
 @dataclass(frozen=True)
@@ -46,13 +43,11 @@ class Atom(Formula):
     """A belief predicate (temporal-free): a ``sciltl.compiler.check.predicates`` value."""
 
     pred: Any
-    span: Span | None = _span()
 
 
 @dataclass(frozen=True)
 class Not(Formula):
     arg: Formula
-    span: Span | None = _span()
 
     def children(self) -> tuple[Formula, ...]:
         return (self.arg,)
@@ -62,7 +57,6 @@ class Not(Formula):
 class _Binary(Formula):
     left: Formula
     right: Formula
-    span: Span | None = _span()
 
     def children(self) -> tuple[Formula, ...]:
         return (self.left, self.right)
@@ -71,7 +65,6 @@ class _Binary(Formula):
 @dataclass(frozen=True)
 class _Unary(Formula):
     arg: Formula
-    span: Span | None = _span()
 
     def children(self) -> tuple[Formula, ...]:
         return (self.arg,)
@@ -125,7 +118,6 @@ class Always(_Unary):
 class _Bounded(Formula):
     bound: int
     arg: Formula
-    span: Span | None = _span()
 
     def children(self) -> tuple[Formula, ...]:
         return (self.arg,)
@@ -267,7 +259,7 @@ def to_text(f: Formula, leaf: Any = None) -> str:
             inner = go(g.children()[0], 6)
             sep = "" if op == "!" else " "
             return op + sep + inner
-        if type(g) not in _BIN:
+        if not isinstance(g, _Binary) or type(g) not in _BIN:
             raise unknown_node(g)
         op, prec = _BIN[type(g)]
         right_assoc = type(g) in (Implies, Until, Release, WeakUntil)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import logging
 import re
 import uuid
-from typing import Any, Iterator
+from typing import Any, Generator
 
 from sciltl.core.dfa import DFA
 from sciltl.core.model import Model
@@ -53,10 +53,11 @@ def parse_scheduler(spec: str) -> tuple[str, int | None]:
     return "address", None
 
 
-def _episode_task(payload: tuple, seed: int, horizon: int, index: int) -> EpisodeResult:
+def _episode_task(payload: tuple, seed: int, horizon: int,
+                  index: int) -> EpisodeResult[int]:
     """Runs on a worker; ``payload`` is the scattered (model, labeling, dfa, settings)."""
     model, cl, dfa, settings = payload
-    return run_episode(model, cl, dfa, settings, seed, horizon, index)
+    return run_episode(model, cl, dfa, settings, seed, horizon, index=index)
 
 
 # Episodes take a second or more each; none of these needs to look more often than this.
@@ -132,7 +133,8 @@ class DaskEngine:
         return len(self.client.scheduler_info(n_workers=-1)["workers"])
 
     def episodes(self, model: Model, cl: CompiledLabeling, dfa: DFA, settings: MCTSSettings,
-                 indices: list[int], seed: int, horizon: int) -> Iterator[EpisodeResult]:
+                 indices: list[int], seed: int,
+                 horizon: int) -> Generator[EpisodeResult[int], None, None]:
         """Run the episodes on the cluster; yield results as they finish (``as_completed``)."""
         distributed = _import_distributed()
         if not indices:

@@ -10,7 +10,7 @@ import time
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
-from typing import Callable, Iterable, Iterator
+from typing import Callable, Generator, Iterable, Iterator
 
 from sciltl.core.dfa import DFA
 from sciltl.core.labels import Labeling
@@ -34,15 +34,16 @@ def _worker_init(model, cl, dfa, settings, seed, horizon) -> None:
     _WORKER.update(model=model, cl=cl, dfa=dfa, settings=settings, seed=seed, horizon=horizon)
 
 
-def _worker_run(i: int) -> EpisodeResult:
+def _worker_run(i: int) -> EpisodeResult[int]:
     w = _WORKER
-    return run_episode(w["model"], w["cl"], w["dfa"], w["settings"], w["seed"], w["horizon"], i)
+    return run_episode(w["model"], w["cl"], w["dfa"], w["settings"], w["seed"], w["horizon"],
+                       index=i)
 
 
 def iter_episodes(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
                   settings: MCTSSettings | None = None, indices: Iterable[int] = (),
                   seed: int = 0, horizon: int = 100, jobs: int = 1,
-                  scheduler: str | None = None) -> Iterator[EpisodeResult]:
+                  scheduler: str | None = None) -> Generator[EpisodeResult[int], None, None]:
     """Run the episodes ``indices`` of an experiment; yield each result as it finishes.
 
     In one process (``jobs=1``) they come in order; with ``jobs > 1`` worker processes, or on
@@ -62,7 +63,7 @@ def iter_episodes(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
             yield from engine.episodes(model, cl, dfa, settings, todo, seed, horizon)
     elif jobs <= 1 or len(todo) <= 1:
         for i in todo:
-            yield run_episode(model, cl, dfa, settings, seed, horizon, i)
+            yield run_episode(model, cl, dfa, settings, seed, horizon, index=i)
     else:
         yield from _pool_episodes(model, cl, dfa, settings, todo, seed, horizon, jobs)
 
@@ -71,7 +72,7 @@ MAX_WORKER_DEATHS = 2   # an episode whose worker dies this often is an error, n
 
 
 def _pool_episodes(model, cl, dfa, settings, todo: list[int], seed: int, horizon: int,
-                   jobs: int) -> Iterator[EpisodeResult]:
+                   jobs: int) -> Iterator[EpisodeResult[int]]:
     """Episodes on local worker processes. A worker that dies (killed, out of memory) breaks
     the pool: the episodes it had not returned are run again on a new pool, and since an
     episode depends only on its index, the rerun gives the result the lost run would have."""
@@ -124,7 +125,7 @@ class ExperimentResult:
     settings: MCTSSettings
     seed: int
     horizon: int
-    results: list[EpisodeResult]
+    results: list[EpisodeResult[int]]
     wall_time: float
 
     def summary(self) -> dict:
@@ -146,7 +147,7 @@ def run_experiment(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA
     ``progress(done, result)`` is called as each run finishes; ``results`` are in run order."""
     settings = settings or MCTSSettings()
     t0 = time.perf_counter()
-    results: list[EpisodeResult] = []
+    results: list[EpisodeResult[int]] = []
     for r in iter_episodes(model, labeling, dfa, settings, range(runs), seed, horizon, jobs,
                            scheduler):
         results.append(r)

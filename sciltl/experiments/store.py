@@ -60,7 +60,7 @@ def write_json_atomic(path: str | os.PathLike, doc: Any) -> None:
         raise SciltlError(f"cannot write {path}: {e.strerror}") from None
 
 
-def _episode_from(d: dict) -> EpisodeResult:
+def _episode_from(d: dict) -> EpisodeResult[int]:
     if not isinstance(d, dict) or not isinstance(d.get("index"), int) \
             or not isinstance(d.get("outcome"), str) or not _FIELDS <= d.keys():
         raise ValueError("not an episode record")
@@ -68,10 +68,10 @@ def _episode_from(d: dict) -> EpisodeResult:
                          outcome=outcome_of(d["outcome"]))
 
 
-def read_episodes(path: str | os.PathLike) -> tuple[dict[int, EpisodeResult], int, int]:
+def read_episodes(path: str | os.PathLike) -> tuple[dict[int, EpisodeResult[int]], int, int]:
     """The episodes of a JSON-lines file by index, the byte length of its good prefix (up to
     the first bad line) and the number of bad lines (torn or corrupt: to be run again)."""
-    out: dict[int, EpisodeResult] = {}
+    out: dict[int, EpisodeResult[int]] = {}
     bad, good_end, pos = 0, 0, 0
     try:
         data = Path(path).read_bytes()
@@ -124,7 +124,7 @@ class RunStore:
             raise SciltlError(f"cannot create {self.dir}: {e.strerror}") from None
         write_json_atomic(self.settings_path, dict(settings, format=FORMAT))
 
-    def resume(self, settings: dict) -> dict[int, EpisodeResult]:
+    def resume(self, settings: dict) -> dict[int, EpisodeResult[int]]:
         """Check that ``settings`` are the run's own; return its finished episodes. Bad lines
         are removed from the file (rewritten atomically) so that appends start cleanly."""
         if not self.settings_path.exists():
@@ -158,7 +158,7 @@ class RunStore:
         return {i: r for i, r in done.items() if not isinstance(runs, int) or 0 <= i < runs}
 
     # -- recording --------------------------------------------------------------------------
-    def append(self, result: EpisodeResult) -> None:
+    def append(self, result: EpisodeResult[int]) -> None:
         """One finished episode: one line, flushed to the OS at once (a kill keeps it)."""
         if self._fh is None:
             try:

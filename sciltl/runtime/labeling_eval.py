@@ -125,7 +125,7 @@ def compile_labeling(labeling: Labeling, n_states: int) -> CompiledLabeling:
                 raise ValueError(f"atom {i}: idx and coef differ in length")
             # Repeated states add up, as in p·b; zero coefficients need no entry.
             u, inv = np.unique(idx, return_inverse=True)
-            cu = np.bincount(inv, weights=coef, minlength=u.size)
+            cu: np.ndarray = np.bincount(inv, weights=coef, minlength=u.size)
             nz = cu != 0.0
             u, cu = u[nz], cu[nz]
             kind.append(KIND_LINEAR)

@@ -18,9 +18,25 @@ Letter = frozenset  # of proposition names
 def _leaf(g: Formula, letters: Sequence, atom: Callable | None) -> list[bool]:
     if isinstance(g, Prop):
         return [g.name in a for a in letters]
+    if not isinstance(g, Atom):
+        raise TypeError(f"not a leaf: {type(g).__name__}")
     if atom is None:
         raise TypeError("an Atom leaf needs an atom evaluator")
     return [bool(atom(g.pred, a)) for a in letters]
+
+
+def _boolean(g: Formula, a: list[bool], b: list[bool]) -> list[bool] | None:
+    """The position-wise connectives, the same on both semantics; None for a temporal one."""
+    match g:
+        case And():
+            return [x and y for x, y in zip(a, b)]
+        case Or():
+            return [x or y for x, y in zip(a, b)]
+        case Implies():
+            return [(not x) or y for x, y in zip(a, b)]
+        case Iff():
+            return [x == y for x, y in zip(a, b)]
+    return None
 
 
 def eval_lasso(f: Formula, prefix: Sequence, loop: Sequence,
@@ -74,15 +90,10 @@ def eval_lasso(f: Formula, prefix: Sequence, loop: Sequence,
                 a, b = ev(g.left), ev(g.right)
             case _:
                 raise unknown_node(g)
+        pointwise = _boolean(g, a, b)
+        if pointwise is not None:
+            return pointwise
         match g:
-            case And():
-                return [x and y for x, y in zip(a, b)]
-            case Or():
-                return [x or y for x, y in zip(a, b)]
-            case Implies():
-                return [(not x) or y for x, y in zip(a, b)]
-            case Iff():
-                return [x == y for x, y in zip(a, b)]
             case Until():
                 return until(a, b)
             case Release():
@@ -141,15 +152,9 @@ def eval_finite(f: Formula, trace: Sequence, atom: Callable | None = None) -> bo
                 a, b = ev(g.left), ev(g.right)
             case _:
                 raise unknown_node(g)
-        match g:
-            case And():
-                return [x and y for x, y in zip(a, b)]
-            case Or():
-                return [x or y for x, y in zip(a, b)]
-            case Implies():
-                return [(not x) or y for x, y in zip(a, b)]
-            case Iff():
-                return [x == y for x, y in zip(a, b)]
+        pointwise = _boolean(g, a, b)
+        if pointwise is not None:
+            return pointwise
         # The fixpoints, from the last position back: U is the least (false after the end),
         # R and W the greatest (true after the end).
         out = [False] * n

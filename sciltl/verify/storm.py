@@ -125,8 +125,8 @@ def to_storm(model: Model, labels: np.ndarray, names: list[str]) -> Any:
     lab.add_label_to_state("init", s0)
     for i, n in enumerate(names):
         lab.add_label(n)
-        for s in np.flatnonzero(labels[:, i]):
-            lab.add_label_to_state(n, int(s))
+        for s in np.flatnonzero(labels[:, i]).tolist():
+            lab.add_label_to_state(n, s)
     return SparseMdp(SparseModelComponents(transition_matrix=matrix, state_labeling=lab))
 
 

@@ -75,7 +75,7 @@ def to_ltlf2dfa_text(f: Formula, index: dict[str, int]) -> str:
                 # nesting recurses once per operand in its lark transformer (a 256-way
                 # disjunction overflows Python's stack).
                 parts: list[Formula] = []
-                todo = [g]
+                todo: list[Formula] = [g]
                 while todo:
                     h = todo.pop()
                     if type(h) is type(g):

@@ -55,12 +55,12 @@ class _LazyConsts(Mapping):
     def __init__(self, decls: dict[str, A.ConstDecl], overrides: dict[str, A.Expr],
                  ev: Evaluator, scope_of):
         self.decls, self.overrides, self.ev, self.scope_of = decls, overrides, ev, scope_of
-        self.values: dict[str, V] = {}
+        self.evaluated: dict[str, V] = {}
         self.active: list[str] = []
 
     def __getitem__(self, name: str) -> V:
-        if name in self.values:
-            return self.values[name]
+        if name in self.evaluated:
+            return self.evaluated[name]
         d = self.decls[name]
         if name in self.active:
             chain = " -> ".join(self.active[self.active.index(name):] + [name])
@@ -74,7 +74,7 @@ class _LazyConsts(Mapping):
                                   f"tuple, not {self.ev.kind_name(v)}", d.name_span)
         finally:
             self.active.pop()
-        self.values[name] = v
+        self.evaluated[name] = v
         return v
 
     def __iter__(self) -> Iterator[str]:
@@ -151,13 +151,15 @@ class Checker:
         defs: dict[str, A.DefDecl] = {}
         preds: dict[str, A.PredDecl] = {}
         specs: dict[str, A.SpecDecl] = {}
-        models: list[A.Node] = []
+        models: list[A.PomdpDecl | A.ModelRef] = []
         seen: dict[str, A.Node] = {}
         for d in decls:
             if isinstance(d, (A.PomdpDecl, A.ModelRef)):
                 models.append(d)
                 if isinstance(d, A.ModelRef):
                     continue
+            if not isinstance(d, (A.ConstDecl, A.DefDecl, A.PredDecl, A.SpecDecl, A.PomdpDecl)):
+                raise TypeError(f"not a declaration: {type(d).__name__}")
             name = d.name
             if name in seen:
                 first = seen[name]
@@ -165,11 +167,10 @@ class Checker:
                                f"{A.name_span(first).line})", A.name_span(d))
                 continue
             seen[name] = d
-            table = {A.ConstDecl: consts, A.DefDecl: defs, A.PredDecl: preds,
-                     A.SpecDecl: specs, A.PomdpDecl: {}}.get(type(d))
-            if table is None:
-                raise TypeError(f"not a declaration: {type(d).__name__}")
-            table[name] = d
+            tables: dict[type, dict[str, Any]] = {
+                A.ConstDecl: consts, A.DefDecl: defs, A.PredDecl: preds, A.SpecDecl: specs,
+                A.PomdpDecl: {}}
+            tables[type(d)][name] = d
         for d in defs.values():
             if len(set(d.params)) != len(d.params):
                 self.bag.error(f"a parameter of `{d.name}` repeats", d.name_span)
@@ -197,7 +198,8 @@ class Checker:
         checked_preds, pred_vals = self._preds(preds, view)
         checked_specs = self._specs(specs, view, pred_vals)
         self.bag.raise_if_any()
-        values = {k: _plain(v) for k, v in const_map.values.items()}
+        assert model is not None    # None only with the model's errors, raised just above
+        values = {k: _plain(v) for k, v in const_map.evaluated.items()}
         return CheckedProgram(self.program.file, self.sources, values, model, checked_preds,
                               checked_specs, {n: d.name_span for n, d in preds.items()},
                               {n: self._text(d.body.span) for n, d in preds.items()})
@@ -224,7 +226,7 @@ class Checker:
         return out
 
     # ---- the model -------------------------------------------------------------------------
-    def _model(self, models: list[A.Node]) -> Model | None:
+    def _model(self, models: list[A.PomdpDecl | A.ModelRef]) -> Model | None:
         """The model; None when an inline model has errors (collected in the bag)."""
         if self.model_path is not None:
             return self._load(self.model_path, None)
@@ -234,7 +236,7 @@ class Checker:
                                           Span(self.program.file, 1, 1, 1, 2))])
         if len(models) > 1:
             raise SciltlError([Diagnostic(f"a second model (first at line "
-                                          f"{models[0].span.line}); one file has one model",
+                                          f"{A.span_of(models[0]).line}); one file has one model",
                                           models[1].span)])
         m = models[0]
         if isinstance(m, A.ModelRef):

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import difflib
 from dataclasses import dataclass, field, replace
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
@@ -60,7 +60,7 @@ class ModelView:
 
 @dataclass
 class Scope:
-    consts: dict[str, V]
+    consts: Mapping[str, V]                      # may evaluate lazily (the checker's)
     defs: dict[str, A.DefDecl]
     symbols: dict[str, int]                      # enum values and state names -> ids
     vars: Optional[dict[str, V]] = None          # state variables, when a state is in view
@@ -243,12 +243,15 @@ class Evaluator:
             if v.kind != "lin" and np.ndim(v.data) != 0:
                 raise self.err("a belief term can only be combined with constants; this "
                                "depends on the hidden state (use P(...) or E[...])", side)
-        la = a.data if a.kind == "lin" else None
-        lb = b.data if b.kind == "lin" else None
+        la: LinForm | None = a.data if a.kind == "lin" else None
+        lb: LinForm | None = b.data if b.kind == "lin" else None
         if op in ("+", "-"):
             sign = 1.0 if op == "+" else -1.0
-            pa = la.p if la is not None else 0.0
-            pb = lb.p if lb is not None else 0.0
+            ref = la if la is not None else lb
+            assert ref is not None      # the caller's test: one side is a belief term
+            zero = np.zeros_like(ref.p)
+            pa = la.p if la is not None else zero
+            pb = lb.p if lb is not None else zero
             ca = la.const if la is not None else float(a.data)
             cb = lb.const if lb is not None else float(b.data)
             return V("lin", LinForm(pa + sign * pb, ca + sign * cb))
@@ -257,6 +260,7 @@ class Evaluator:
                 raise self.err("this product of two belief terms is not linear in the belief: "
                                "an atom must have the form p·b ⋈ c", e)
             lin, k = (la, float(b.data)) if la is not None else (lb, float(a.data))
+            assert lin is not None      # one side is a belief term
             return V("lin", LinForm(lin.p * k, lin.const * k))
         if op == "/":
             if lb is not None:
@@ -265,6 +269,7 @@ class Evaluator:
             k = float(b.data)
             if k == 0:
                 raise self.err("division by zero", e)
+            assert la is not None       # the right side is not, so the left is
             return V("lin", LinForm(la.p / k, la.const / k))
         raise self.err(f"`{op}` is not linear in the belief", e)
 
@@ -330,8 +335,8 @@ class Evaluator:
                  nb: A.Node | None = None) -> V:
         kinds = {a.kind, b.kind}
         if kinds <= {"bool"}:
-            f = np.logical_and if op == "&" else np.logical_or
-            return V("bool", f(a.data, b.data))
+            logical = np.logical_and if op == "&" else np.logical_or
+            return V("bool", logical(a.data, b.data))
         if "ltl" in kinds or "bpred" in kinds:
             la, lb = self._as_formula(a, na or node), self._as_formula(b, nb or node)
             if isinstance(la, V) and isinstance(lb, V):  # both belief predicates
@@ -393,12 +398,12 @@ class Evaluator:
                            f"{sc.where}", e)
         if isinstance(e, A.Unary):
             f = self._formula(self._bool_or_formula(self.ev(e.arg, sc), e.arg), e.arg)
-            cls = {"X": ltl.Next, "F": ltl.Eventually, "G": ltl.Always}[op]
-            return V("ltl", cls(f, span=e.span))
+            unary: type[ltl._Unary] = {"X": ltl.Next, "F": ltl.Eventually, "G": ltl.Always}[op]
+            return V("ltl", unary(f, span=e.span))
         lf = self._formula(self._bool_or_formula(self.ev(e.left, sc), e.left), e.left)
         rf = self._formula(self._bool_or_formula(self.ev(e.right, sc), e.right), e.right)
-        cls = {"U": ltl.Until, "R": ltl.Release, "W": ltl.WeakUntil}[op]
-        return V("ltl", cls(lf, rf, span=e.span))
+        binary: type[ltl._Binary] = {"U": ltl.Until, "R": ltl.Release, "W": ltl.WeakUntil}[op]
+        return V("ltl", binary(lf, rf, span=e.span))
 
     def _bool_or_formula(self, v: V, node: A.Node) -> V:
         if v.kind not in ("bool", "bpred", "ltl"):
@@ -481,8 +486,8 @@ class Evaluator:
             raise self.err(f"`{d.name}` calls itself ({chain}): defs cannot be recursive", e)
         if sc.depth >= MAX_CALL_DEPTH:
             raise self.err(f"defs are nested more than {MAX_CALL_DEPTH} calls deep here", e)
-        args = {p: self.ev(x, sc) for p, x in zip(d.params, e.args)}
-        inner = replace(sc, locals=args, depth=sc.depth + 1, calls=sc.calls + (d.name,))
+        bound = {p: self.ev(x, sc) for p, x in zip(d.params, e.args)}
+        inner = replace(sc, locals=bound, depth=sc.depth + 1, calls=sc.calls + (d.name,))
         return self.ev(d.body, inner)
 
     # ---- belief terms -------------------------------------------------------------------------

@@ -69,7 +69,8 @@ def skeleton(decl: A.PomdpDecl, ev: Evaluator, sc: Scope, symbols: dict[str, int
     def once(kind: str, name: str, span: Span | None) -> bool:
         key = (kind, name)
         if key in first:
-            where = f" (first at line {first[key].line})" if first[key] else ""
+            prev = first[key]
+            where = f" (first at line {prev.line})" if prev is not None else ""
             bag.error(f"duplicate {kind} `{name}`{where}", span)
             return False
         first[key] = span
@@ -117,7 +118,7 @@ def skeleton(decl: A.PomdpDecl, ev: Evaluator, sc: Scope, symbols: dict[str, int
         elif isinstance(item, A.ActionDecl):
             if item.name in action_decls:
                 bag.error(f"duplicate action `{item.name}` (first at line "
-                          f"{action_decls[item.name].span.line})", item.name_span)
+                          f"{A.span_of(action_decls[item.name]).line})", item.name_span)
                 continue
             action_decls[item.name] = item
             if item.name not in actions:
@@ -393,7 +394,7 @@ class _Builder:
             for t in st.targets:
                 if t in owner:
                     raise self.ev.err(f"`{t}'` is assigned twice under `{a}` (also at line "
-                                      f"{owner[t].span.line})", st)
+                                      f"{A.span_of(owner[t]).line})", st)
                 owner[t] = st
             outcomes = self._apply(st, outcomes, live, a)
         return outcomes, live
@@ -471,6 +472,8 @@ class _Builder:
             return [(np.ones(self.n), self._split(self.ev.ev(ch, self.sc), n, ch), ch)]
 
         def where(vals: list[V]) -> np.ndarray:
+            # Called only for a choice that has a ``where``: a uniform one.
+            assert isinstance(ch, A.UniformChoice) and ch.where is not None
             psc = replace(self.sc, primed=dict(zip(st.targets, vals)),
                           where="the `where` of a choice")
             return self._bool_mask(ch.where, psc, "the `where` of a choice")
@@ -708,7 +711,7 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
             O[ai] = b.observation(a)
         except SciltlError as e:
             bag.extend(e)
-    if bag or b.probe:
+    if bag or b.probe or init is None:    # init is None only with its error in the bag
         return None
     names = tuple(v.name for v in sk.vars)
     domains = tuple(tuple(v.labels) for v in sk.vars)

@@ -17,7 +17,10 @@ def _span() -> Any:
 
 @dataclass(frozen=True)
 class Node:
-    pass
+    """Base of every syntax node: where it was written (``None`` for a node built by code)."""
+
+    # Written out (not through _span) so that type checkers see a keyword-only field.
+    span: Optional[Span] = field(default=None, compare=False, repr=False, kw_only=True)
 
 
 # ---- expressions ---------------------------------------------------------------------------
@@ -32,7 +35,6 @@ class Num(Expr):
     """A numeric literal; ``text`` keeps how it was written (``1`` is an int, ``1.0`` a real)."""
 
     text: str
-    span: Optional[Span] = _span()
 
     @property
     def is_int(self) -> bool:
@@ -46,13 +48,11 @@ class Num(Expr):
 @dataclass(frozen=True)
 class Bool(Expr):
     value: bool
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
 class Name(Expr):
     id: str
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -60,14 +60,12 @@ class Primed(Expr):
     """``x'``: the value a variable takes in the next state."""
 
     id: str
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
 class Call(Expr):
     fn: str
     args: tuple[Expr, ...]
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -76,7 +74,6 @@ class Unary(Expr):
 
     op: str
     arg: Expr
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -85,7 +82,6 @@ class Bounded(Expr):
 
     bound: Expr
     arg: Expr
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -95,7 +91,6 @@ class Binary(Expr):
     op: str
     left: Expr
     right: Expr
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -104,13 +99,11 @@ class Compare(Expr):
 
     ops: tuple[str, ...]
     operands: tuple[Expr, ...]
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
 class Tuple(Expr):
     items: tuple[Expr, ...]
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -118,7 +111,6 @@ class IfExpr(Expr):
     cond: Expr
     then: Expr
     orelse: Expr
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -126,7 +118,6 @@ class BeliefOf(Expr):
     """``b[state]``: the belief's probability of one state."""
 
     index: Expr
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -134,7 +125,6 @@ class ProbOf(Expr):
     """``P(condition)``: the belief mass of the states meeting a condition."""
 
     cond: Expr
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -142,20 +132,17 @@ class ExpectOf(Expr):
     """``E[expression]``: the expectation of a numeric function of the state."""
 
     expr: Expr
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
 class RangeDomain(Node):
     lo: Expr
     hi: Expr
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
 class ListDomain(Node):
     items: tuple[Expr, ...]
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -167,7 +154,6 @@ class Quant(Expr):
     domain: Optional[Node]         # None: over the model's states; else Range/ListDomain
     where: Optional[Expr]
     body: Expr
-    span: Optional[Span] = _span()
 
 
 # ---- choices (random effects and observations) ---------------------------------------------
@@ -178,7 +164,6 @@ class UniformChoice(Node):
 
     items: tuple[tuple[Expr, Optional[Expr]], ...]
     where: Optional[Expr]
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -186,7 +171,6 @@ class WeightedChoice(Node):
     """``{p1: e1, p2: e2}``: value ``e_i`` with probability ``p_i``."""
 
     entries: tuple[tuple[Expr, Expr], ...]
-    span: Optional[Span] = _span()
 
 
 Choice = Any  # Expr | UniformChoice | WeightedChoice
@@ -199,14 +183,12 @@ class VarDecl(Node):
     names: tuple[str, ...]
     domain: Node                   # RangeDomain | EnumDomain
     init: Optional[Expr]
-    span: Optional[Span] = _span()
     name_spans: tuple = _span()
 
 
 @dataclass(frozen=True)
 class EnumDomain(Node):
     values: tuple[str, ...]
-    span: Optional[Span] = _span()
     name_spans: tuple = _span()
 
 
@@ -216,20 +198,17 @@ class NamesDecl(Node):
 
     kind: str                      # 'states' | 'actions' | 'observations'
     names: tuple[str, ...]
-    span: Optional[Span] = _span()
     name_spans: tuple = _span()
 
 
 @dataclass(frozen=True)
 class InitUniform(Node):
     where: Optional[Expr]
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
 class InitWeights(Node):
     entries: tuple[tuple[Expr, Expr], ...]     # (state, probability)
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -239,7 +218,6 @@ class Assign(Node):
     targets: tuple[str, ...]
     choice: Choice
     random: bool
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -249,7 +227,6 @@ class Table(Node):
     which: str                     # 'T' | 'O'
     kind: str
     rows: tuple[tuple[Expr, ...], ...] = ()
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -257,28 +234,24 @@ class ActionDecl(Node):
     name: str
     requires: Optional[Expr]
     body: tuple[Node, ...]         # Assign | Table
-    span: Optional[Span] = _span()
     name_span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
 class EveryStep(Node):
     body: tuple[Node, ...]
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
 class ObsCase(Node):
     guard: Optional[Expr]          # None for ``otherwise``
     outcome: Choice
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
 class Observe(Node):
     after: tuple[str, ...]         # the actions it applies to; () = all
     cases: tuple[ObsCase, ...]
-    span: Optional[Span] = _span()
 
 
 # ---- declarations --------------------------------------------------------------------------
@@ -287,7 +260,6 @@ class Observe(Node):
 class ConstDecl(Node):
     name: str
     value: Expr
-    span: Optional[Span] = _span()
     name_span: Optional[Span] = _span()
 
 
@@ -296,7 +268,6 @@ class DefDecl(Node):
     name: str
     params: tuple[str, ...]
     body: Expr
-    span: Optional[Span] = _span()
     name_span: Optional[Span] = _span()
 
 
@@ -305,21 +276,18 @@ class PomdpDecl(Node):
     name: str
     items: tuple[Node, ...]
     reachable: bool = False        # keep only the states reachable from the initial ones
-    span: Optional[Span] = _span()
     name_span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
 class ModelRef(Node):
     path: str
-    span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
 class PredDecl(Node):
     name: str
     body: Expr
-    span: Optional[Span] = _span()
     name_span: Optional[Span] = _span()
 
 
@@ -327,7 +295,6 @@ class PredDecl(Node):
 class SpecDecl(Node):
     name: str
     body: Expr
-    span: Optional[Span] = _span()
     name_span: Optional[Span] = _span()
 
 
@@ -335,9 +302,15 @@ class SpecDecl(Node):
 class Program(Node):
     decls: tuple[Node, ...]
     file: str = field(default="<input>", compare=False)
-    span: Optional[Span] = _span()
 
 
-def name_span(decl: Node) -> Optional[Span]:
+def name_span(decl: Node) -> Span:
     """Where a declaration's name is written (the declaration's own span when unknown)."""
-    return getattr(decl, "name_span", None) or getattr(decl, "span", None)
+    return getattr(decl, "name_span", None) or span_of(decl)
+
+
+def span_of(node: Node) -> Span:
+    """A parsed node's span; a node built by code has none, and asking for it is a bug."""
+    if node.span is None:
+        raise ValueError(f"{type(node).__name__} has no source position")
+    return node.span

@@ -53,8 +53,9 @@ def _span(file: str, meta) -> Span | None:
 
 
 def _tok_span(file: str, tok: Token) -> Span:
-    return Span(file, tok.line, tok.column, tok.end_line or tok.line,
-                tok.end_column or tok.column + len(tok))
+    # Tokens the parser made always carry a position; lark types them as optional.
+    line, col = tok.line or 1, tok.column or 1
+    return Span(file, line, col, tok.end_line or line, tok.end_column or col + len(tok))
 
 
 @v_args(meta=True)
@@ -298,7 +299,8 @@ def _syntax_error(file: str, text: str, err: lark.exceptions.UnexpectedInput) ->
     line = getattr(err, "line", None) or 1
     col = getattr(err, "column", None) or 1
     if isinstance(err, lark.exceptions.UnexpectedCharacters):
-        ch = text[err.pos_in_stream] if 0 <= err.pos_in_stream < len(text) else "?"
+        pos = err.pos_in_stream
+        ch = text[pos] if pos is not None and 0 <= pos < len(text) else "?"
         msg = f"unexpected character {ch!r}"
         end = col + 1
     elif isinstance(err, lark.exceptions.UnexpectedEOF):
@@ -307,14 +309,16 @@ def _syntax_error(file: str, text: str, err: lark.exceptions.UnexpectedInput) ->
         msg = "unexpected end of input" + _expected(err.expected)
         end = col + 1
     else:
-        tok = err.token
-        if getattr(tok, "type", None) == "$END":
+        # UnexpectedToken (the one other kind lark raises) has these; the base class does not.
+        tok = getattr(err, "token", None)
+        expected = getattr(err, "expected", ())
+        if tok is None or getattr(tok, "type", None) == "$END":
             lines = text.splitlines() or [""]
             line, col = len(lines), len(lines[-1]) + 1
             end = col + 1
         else:
             end = (tok.end_column or col + 1) if (tok.end_line or line) == line else col + 1
-        msg = f"syntax error: unexpected {_describe(tok)}" + _expected(err.expected)
+        msg = f"syntax error: unexpected {_describe(tok)}" + _expected(expected)
     return SciltlError(msg, Span(file, line, col, line, max(end, col + 1)))
 
 
@@ -349,4 +353,6 @@ def parse_file(path: str | Path) -> tuple[A.Program, str]:
 def parse_expr(text: str, file: str = "<expr>") -> A.Expr:
     """Parse one expression (e.g. a spec given on the command line)."""
     prog = parse(f"spec __expr := {text};", file)
-    return prog.decls[0].body  # type: ignore[union-attr]
+    decl = prog.decls[0]
+    assert isinstance(decl, A.SpecDecl)    # the one declaration written just above
+    return decl.body

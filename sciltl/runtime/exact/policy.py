@@ -9,7 +9,7 @@ own case, not a run's outcome: a run of ``synth`` that reaches its horizon is a 
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Protocol, Sequence
 
 import numpy as np
@@ -40,20 +40,26 @@ class Layer:
     """One step of the unfolded product: its nodes and, per node, its choices and their edges.
 
     Choices of a node are contiguous and by action; ``edge_tgt`` indexes the next layer's nodes,
-    or one of the ``FIXED`` slots just past them: ``n_next + k`` is the leaf ``FIXED[k]``."""
+    or one of the ``FIXED`` slots just past them: ``n_next + k`` is the leaf ``FIXED[k]``.
+
+    A layer is made with its nodes; the solver sets the other arrays as it expands the layer
+    (choices, edges, then the pointers) and backs it up (values): a ``Policy`` reads only
+    layers that have all of them."""
 
     bid: np.ndarray                 # per node: belief id
     q: np.ndarray                   # per node: DFA state
-    choice_node: np.ndarray = None  # per choice
-    choice_action: np.ndarray = None
-    edge_choice: np.ndarray = None  # per edge
-    edge_prob: np.ndarray = None
-    edge_tgt: np.ndarray = None
-    edge_obs: np.ndarray = None
-    value: np.ndarray = None        # per node, after the backward pass
-    choice_value: np.ndarray = None
-    choice_ptr: np.ndarray = None   # per node: its choices are choice_ptr[i]:choice_ptr[i+1]
-    edge_ptr: np.ndarray = None     # per choice: its edges are edge_ptr[c]:edge_ptr[c+1]
+    choice_node: np.ndarray = field(init=False)     # per choice
+    choice_action: np.ndarray = field(init=False)
+    edge_choice: np.ndarray = field(init=False)     # per edge
+    edge_prob: np.ndarray = field(init=False)
+    edge_tgt: np.ndarray = field(init=False)
+    edge_obs: np.ndarray = field(init=False)
+    value: np.ndarray = field(init=False)           # per node, after the backward pass
+    choice_value: np.ndarray = field(init=False)
+    # per node: its choices are choice_ptr[i]:choice_ptr[i+1]
+    choice_ptr: np.ndarray = field(init=False)
+    # per choice: its edges are edge_ptr[c]:edge_ptr[c+1]
+    edge_ptr: np.ndarray = field(init=False)
 
 
 
@@ -143,7 +149,7 @@ class Policy:
             li, i = nl, t
         return [int(self.layers[li].choice_action[c]) for c in self._best_choices(li, i)]
 
-    def _node_dict(self, li: int | None, i: int | None, status: str, depth: int,
+    def _node_dict(self, li: int | None, i: int, status: str, depth: int,
                    max_depth: int, beliefs: bool, budget: list[int]) -> dict[str, Any]:
         m = self.model
         if li is None:
@@ -171,6 +177,7 @@ class Policy:
             t = int(L.edge_tgt[e])
             o = m.observations[int(L.edge_obs[e])]
             leaf = self._leaf(li, t)
+            sub: dict[str, Any]
             if leaf:
                 sub = {"status": leaf}
             else:
@@ -189,7 +196,7 @@ class Policy:
         nodes past it are marked ``truncated``."""
         if max_depth is None:
             max_depth = 20 if self.horizon is None else self.horizon
-        head = {"horizon": "inf" if self.horizon is None else self.horizon,
+        head: dict[str, Any] = {"horizon": "inf" if self.horizon is None else self.horizon,
                 "value": self.root_value,
                 "actions": list(self.model.actions), "observations": list(self.model.observations)}
         if self.root_status != RUNNING:
@@ -220,12 +227,14 @@ class Policy:
 
         def leaf(status: str) -> str:
             nid = new_id()
-            color = {ACCEPTED: "palegreen", STUCK: "lightgrey"}.get(status, "mistyrose")
+            # Keyed by str: a status may be BEYOND_HORIZON, which is not an Outcome.
+            colors: dict[str, str] = {ACCEPTED: "palegreen", STUCK: "lightgrey"}
+            color = colors.get(status, "mistyrose")
             lines.append(f'  {nid} [label="{status}", shape=ellipse, style=filled, '
                          f'fillcolor={color}];')
             return nid
 
-        def node(li: int | None, i: int, d: int) -> str:
+        def node(li: int, i: int, d: int) -> str:
             L = self.layers[li]
             bid = int(L.bid[i])
             idx, p = self.graph.idx[bid], self.graph.p[bid]
@@ -253,7 +262,11 @@ class Policy:
             for e in range(int(L.edge_ptr[c]), int(L.edge_ptr[c + 1])):
                 t = int(L.edge_tgt[e])
                 status = self._leaf(li, t)
-                kid = leaf(status) if status else node(nl, t, d + 1)
+                if status:
+                    kid = leaf(status)
+                else:
+                    assert nl is not None   # the last layer's edges all end in leaves
+                    kid = node(nl, t, d + 1)
                 o = m.observations[int(L.edge_obs[e])]
                 lines.append(f'  {aid} -> {kid} [label="{esc(o)} ({float(L.edge_prob[e]):.3f})"];')
             return nid

@@ -73,7 +73,7 @@ def belief_key(idx: np.ndarray, p: np.ndarray, digits: int = ROUND_DIGITS) -> tu
 class Children(Successors):
     """``belief.successors`` of a batch under one action, with the letter of every child."""
 
-    letter: np.ndarray = None   # L(child)
+    letter: np.ndarray   # L(child)
 
 
 class BeliefGraph:
@@ -379,10 +379,10 @@ def _solve_finite(model: Model, graph: BeliefGraph, dfa: DFA, ex: _Expander, bid
             break
         layers.append(Layer(np.asarray(nb, np.int64), np.asarray(nq, np.int64)))
         nodes += len(nb)
-    # Nodes of the last layer built with steps left: none when t reached the horizon (their
-    # successors are all fixed), so a layer without choices is worth 0 there.
-    last = layers[-1]
-    if last.choice_node is None:
+    else:
+        # No break: t reached the horizon and the last layer built was not expanded. Its nodes
+        # have no steps left (their successors are all fixed): without choices, worth 0.
+        last = layers[-1]
         last.choice_node = last.choice_action = np.zeros(0, np.int64)
         last.edge_choice = last.edge_tgt = last.edge_obs = np.zeros(0, np.int64)
         last.edge_prob = np.zeros(0)
@@ -470,7 +470,7 @@ def _progress_choices(L: Layer, n: int) -> np.ndarray:
                 frontier = True
         r += 1
     # Positive nodes left unranked only by rounding: any optimal choice.
-    for i in np.flatnonzero((best < 0) & positive):
+    for i in np.flatnonzero((best < 0) & positive).tolist():
         lo, hi = int(L.choice_ptr[i]), int(L.choice_ptr[i + 1])
         ks = [c for c in range(lo, hi) if opt[c]]
         best[i] = ks[0] if ks else -1

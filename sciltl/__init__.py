@@ -18,11 +18,13 @@ from sciltl.errors import SciltlError
 if TYPE_CHECKING:
     from sciltl.api import controller, solve_file, solve_spec
     from sciltl.compiler.frontend import CompiledSpec, compile_file, compile_text
+    from sciltl.core.dfa import DFA
     from sciltl.experiments.executors import run_experiment
     from sciltl.formats import load_model
     from sciltl.runtime.controller import Controller
     from sciltl.runtime.exact.solve import solve
     from sciltl.runtime.limits import MCTSSettings
+    from sciltl.runtime.product import Outcome
 
 _WHERE = {
     "compile_file": "sciltl.compiler.frontend",
@@ -31,6 +33,8 @@ _WHERE = {
     "load_model": "sciltl.formats",
     "Controller": "sciltl.runtime.controller",
     "MCTSSettings": "sciltl.runtime.limits",
+    "Outcome": "sciltl.runtime.product",
+    "DFA": "sciltl.core.dfa",
     "solve": "sciltl.runtime.exact.solve",
     "run_experiment": "sciltl.experiments.executors",
     "controller": "sciltl.api",
@@ -40,7 +44,7 @@ _WHERE = {
 
 __all__ = ["__version__", "SciltlError", "compile_file", "compile_text", "CompiledSpec",
            "load_model", "Controller", "MCTSSettings", "solve", "run_experiment", "controller",
-           "solve_file", "solve_spec"]
+           "solve_file", "solve_spec", "Outcome", "DFA"]
 
 
 def __getattr__(name: str) -> Any:

@@ -96,12 +96,31 @@ class DiagnosticBag:
         self.items.extend(err.diagnostics)
 
     def raise_if_any(self) -> None:
-        """Raise one SciltlError carrying everything recorded, if anything was."""
+        """Raise one SciltlError carrying everything recorded, if anything was: each error once
+        (a shared block checked under several actions reports its error once), in source order
+        (errors without a place, such as the command line's, first)."""
         if self.items:
-            raise SciltlError(list(self.items))
+            raise SciltlError(ordered(self.items))
 
     def __bool__(self) -> bool:
         return bool(self.items)
+
+
+def ordered(items: list[Diagnostic]) -> list[Diagnostic]:
+    """``items`` without repeats (same message, place and notes), sorted by place, stably."""
+    seen: set[tuple] = set()
+    out = []
+    for d in items:
+        key = (d.message, d.span, d.severity, tuple(d.notes))
+        if key not in seen:
+            seen.add(key)
+            out.append(d)
+
+    def place(d: Diagnostic) -> tuple:
+        sp = d.span
+        return (0, "", 0, 0) if sp is None else (1, sp.file, sp.line, sp.col)
+
+    return sorted(out, key=place)
 
 
 def read_text(path: "str | Path", what: str = "file") -> str:

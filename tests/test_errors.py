@@ -76,7 +76,7 @@ CASES = [
     ("temporal operator in a predicate", BASE + "pred q := F done;\nspec s := F q;", 8, 11,
      "`F` is a temporal operator: it can only be used in a spec, not in predicate `q`"),
     ("hidden state in a spec", BASE + "spec s := F x == 3;", 8, 13,
-     "`x` is a hidden state variable: a predicate speaks of the belief, e.g. `P(x == ...) >= 1` "
+     "`x` is a state variable: a predicate speaks of the belief, e.g. `P(x == ...) >= 1` "
      "or `E[x] > ...`"),
     ("next value outside a choice",
      "pomdp m { var x : 0..3 = 0; action up { x' = x' + 1; } " + ONE, 1, 46,

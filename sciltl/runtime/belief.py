@@ -212,10 +212,19 @@ def update(model: Model, b: SparseBelief, a: int | str, o: int | str) -> SparseB
     """The exact posterior after action ``a`` and observation ``o`` (SEMANTICS §3): the child
     ``o`` of ``successors`` for this one belief.
 
-    Raises ``SciltlError`` naming the observation when it has probability 0 under ``(b, a)``:
-    a real observation that the model says cannot happen means the model or the input is wrong."""
+    Raises ``SciltlError`` naming the action when it is not available in every state of the
+    support, and naming the observation when it has probability 0 under ``(b, a)``: a real
+    observation that the model says cannot happen means the model or the input is wrong."""
     ai = _action_index(model, a)
     oi = _obs_index(model, o)
+    if model.available is not None and not np.asarray(model.available)[ai, b.idx].all():
+        # Said first: an unavailable action has no successors, so every observation after it
+        # would look impossible, which blames the wrong input.
+        allowed = ", ".join(model.actions[i] for i in allowed_actions(model, b)) or "none"
+        raise SciltlError(
+            f"action {model.actions[ai]!r} is not available in the current belief (its "
+            f"`requires` is false in a state the belief gives positive probability); "
+            f"available: {allowed}")
     ch = successors(model, _one(b), b.idx, b.p, ai)
     k = np.flatnonzero(ch.obs == oi)
     if k.size == 0:

@@ -251,6 +251,8 @@ class Checker:
             self.bag.extend(e)
             self._probe_view = probe_view(sk, self.ev)
             return None
+        finally:
+            self.bag.items.extend(sk.deferred)
         return model
 
     def _load(self, path: str, span: Span | None) -> Model:

@@ -8,6 +8,7 @@ temporal formulas). What a context may contain is decided here, with an error th
 from __future__ import annotations
 
 import difflib
+import re
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping, Optional
 
@@ -21,7 +22,20 @@ from sciltl.errors import Diagnostic, SciltlError, Span
 
 MAX_EXPANSION = 200_000   # atoms a quantifier may expand to before we refuse
 MAX_CALL_DEPTH = 64
+MAX_BOUND = 10_000        # the largest k of F[<=k], G[<=k], U[<=k] and X[k]
 BUILTINS = ("min", "max", "abs", "div")
+
+
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+def _suggest(close: list[str]) -> str:
+    """"; did you mean ...?" with the candidate written as it can be typed: a name that is not
+    an identifier (Cassandra's `tiger-left`) only works quoted."""
+    if not close:
+        return ""
+    c = close[0]
+    return f"; did you mean `{c}`?" if _IDENT.match(c) else f'; did you mean `"{c}"`?'
 
 
 @dataclass
@@ -94,8 +108,15 @@ class Evaluator:
         pool = list(sc.consts) + list(sc.defs) + list(sc.symbols) + list(sc.locals)
         pool += list(sc.vars or ()) + list(sc.preds or ()) + list(sc.observations or ())
         close = difflib.get_close_matches(name, pool, n=1)
-        hint = f"; did you mean `{close[0]}`?" if close else ""
-        return self.err(f"unknown name `{name}`{hint}", node)
+        return self.err(f"unknown name `{name}`{_suggest(close)}", node)
+
+    def _Str(self, e: A.Str, sc: Scope) -> V:
+        # A quoted name stands for a value of the model (a Cassandra state `"tiger-left"`, an
+        # enumeration value); it never names a constant or a variable.
+        if e.value in sc.symbols:
+            return V("sym", np.int64(sc.symbols[e.value]))
+        close = difflib.get_close_matches(e.value, list(sc.symbols), n=1)
+        raise self.err(f"no value named \"{e.value}\" in the model{_suggest(close)}", e)
 
     def kind_name(self, v: V) -> str:
         return {"int": "an integer", "real": "a real number", "bool": "a boolean",
@@ -167,7 +188,9 @@ class Evaluator:
         if n in sc.symbols:
             return V("sym", np.int64(sc.symbols[n]))
         if sc.model is not None and n in sc.model.var_names:
-            raise self.err(f"`{n}` is a hidden state variable: a predicate speaks of the belief, "
+            # Not "hidden": a variable with a known value is a state variable too, and the
+            # belief speaks of every one of them.
+            raise self.err(f"`{n}` is a state variable: a predicate speaks of the belief, "
                            f"e.g. `P({n} == ...) >= 1` or `E[{n}] > ...`", e)
         if n in sc.defs:
             raise self.err(f"`{n}` is a def: call it as `{n}(...)`", e)
@@ -317,6 +340,15 @@ class Evaluator:
         if op in ("==", "!="):
             raise self.err(f"`{op}` between belief terms is not an atom: use one of > >= < <=",
                            e)
+        for v, side in ((a, na), (b, nb)):
+            # Said here, in terms of the comparison the user wrote: the subtraction below is
+            # how an atom is normalised, not something they wrote.
+            if v.kind not in ("lin", "int", "real"):
+                raise self.err(f"`{op}` compares a belief term with a number or another belief "
+                               f"term, not with {self.kind_name(v)}", side)
+            if v.kind != "lin" and np.ndim(v.data) != 0:
+                raise self.err("a belief term can only be compared with constants; this "
+                               "depends on the hidden state (use P(...) or E[...])", side)
         diff = self._lin_arith("-", a, b, A.Binary("-", na, nb, span=e.span))
         lf: LinForm = diff.data
         c = -lf.const
@@ -410,19 +442,43 @@ class Evaluator:
             raise self.err(f"a temporal operator needs a formula, not {self.kind_name(v)}", node)
         return v
 
-    def _Bounded(self, e: A.Bounded, sc: Scope) -> V:
+    def _bound(self, e: A.Bounded | A.BoundedUntil, sc: Scope, shown: str) -> int:
         if not sc.temporal:
-            raise self.err(f"`F[<=k]` is a temporal operator: it can only be used in a spec, not "
-                           f"in {sc.where}", e)
+            raise self.err(f"`{shown}` is a temporal operator: it can only be used in a spec, "
+                           f"not in {sc.where}", e)
         k = self.const_value(e.bound, sc, "a bound")
-        self.expect(k, ("int",), e.bound, "the bound of `F[<=k]`")
+        self.expect(k, ("int",), e.bound, f"the bound of `{shown}`")
         if int(k.data) < 0:
-            raise self.err(f"the bound of `F[<=k]` must be >= 0, not {int(k.data)}", e.bound)
-        if int(k.data) > 10_000:
-            raise self.err(f"the bound {int(k.data)} of `F[<=k]` is too large (at most 10000)",
-                           e.bound)
+            raise self.err(f"the bound of `{shown}` must be >= 0, not {int(k.data)}", e.bound)
+        if int(k.data) > MAX_BOUND:
+            raise self.err(f"the bound {int(k.data)} of `{shown}` is too large (at most "
+                           f"{MAX_BOUND})", e.bound)
+        return int(k.data)
+
+    def _Bounded(self, e: A.Bounded, sc: Scope) -> V:
+        shown = "X[k]" if e.op == "X" else f"{e.op}[<=k]"
+        k = self._bound(e, sc, shown)
         f = self._formula(self._bool_or_formula(self.ev(e.arg, sc), e.arg), e.arg)
-        return V("ltl", ltl.BoundedEventually(int(k.data), f, span=e.span))
+        if e.op == "F":
+            return V("ltl", ltl.BoundedEventually(k, f, span=e.span))
+        if e.op == "G":
+            return V("ltl", ltl.BoundedAlways(k, f, span=e.span))
+        # X[k] f is k strong nexts: f holds at the position k steps ahead.
+        out = f
+        for _ in range(k):
+            out = ltl.Next(out, span=e.span)
+        return V("ltl", out)
+
+    def _BoundedUntil(self, e: A.BoundedUntil, sc: Scope) -> V:
+        k = self._bound(e, sc, "U[<=k]")
+        a = self._formula(self._bool_or_formula(self.ev(e.left, sc), e.left), e.left)
+        b = self._formula(self._bool_or_formula(self.ev(e.right, sc), e.right), e.right)
+        # a U[<=k] b: b within k steps, a at every position before it. Unrolled here, from the
+        # inside out, with a and b shared:  U[<=0] = b,  U[<=j] = b | (a & X U[<=j-1]).
+        out = b
+        for _ in range(k):
+            out = ltl.Or(b, ltl.And(a, ltl.Next(out, span=e.span), span=e.span), span=e.span)
+        return V("ltl", out)
 
     # ---- structure ----------------------------------------------------------------------------
     def _Tuple(self, e: A.Tuple, sc: Scope) -> V:

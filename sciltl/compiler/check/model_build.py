@@ -6,13 +6,14 @@ enumerated, the same code runs on a single probe state, so that name and type er
 """
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass, field, replace
 from typing import Optional
 
 import numpy as np
 
 from sciltl.compiler.syntax import ast as A
-from sciltl.errors import DiagnosticBag, SciltlError, Span
+from sciltl.errors import Diagnostic, DiagnosticBag, SciltlError, Span
 from sciltl.compiler.check.evaluate import Evaluator, ModelView, Scope, V
 from sciltl.core.model import ROW_TOL, Model
 
@@ -46,6 +47,8 @@ class ModelSkeleton:
     inits: list[A.Node] = field(default_factory=list)
     observes: list[A.Observe] = field(default_factory=list)
     tables: dict[str, A.Table] = field(default_factory=dict)   # model-level T / O
+    # Errors that do not stop the model from being built; reported with the build's own.
+    deferred: list[Diagnostic] = field(default_factory=list)
 
     @property
     def n_states(self) -> int:
@@ -142,7 +145,8 @@ def skeleton(decl: A.PomdpDecl, ev: Evaluator, sc: Scope, symbols: dict[str, int
     sk.explicit = explicit
     if explicit and len(vars_) > 1:
         bag.error("a model either lists its `states` or declares `var`s, not both", decl.span)
-    if not vars_:
+    if not vars_ and not any(isinstance(i, A.VarDecl) for i in decl.items):
+        # (A variable whose domain has an error is reported there, not as a missing state.)
         bag.error(f"model `{decl.name}` has no states: declare `var`s or list `states`",
                   decl.name_span)
     if not actions:
@@ -150,9 +154,15 @@ def skeleton(decl: A.PomdpDecl, ev: Evaluator, sc: Scope, symbols: dict[str, int
     if not observations:
         bag.error(f"model `{decl.name}` declares no `observations`", decl.name_span)
     for o in sk.observes:
-        for a in o.after:
+        spans = o.after_spans or (o.span,) * len(o.after)
+        for a, sp in zip(o.after, spans):
             if a not in actions:
-                bag.error(f"unknown action `{a}` in `observe after`", o.span)
+                close = difflib.get_close_matches(a, list(actions), n=1)
+                hint = f"; did you mean `{close[0]}`?" if close else ""
+                # Deferred, not fatal: the block simply applies to no such action, so the rest
+                # of the model can still be built and its own errors reported with this one.
+                sk.deferred.append(Diagnostic(f"unknown action `{a}` in `observe after`{hint}",
+                                              sp))
     if len(sk.inits) > 1:
         bag.error("the initial distribution is given twice", sk.inits[1].span)
     if sk.vars and sk.n_states > MAX_STATES and not decl.reachable:
@@ -554,13 +564,22 @@ class _Builder:
         out = np.zeros((self.n, Z))
         done = np.zeros(self.n, dtype=bool)
         osc = replace(self.sc, observations=self.obs_index, where="an observation")
+        errors: list[Diagnostic] = []
         for case in block.cases:
-            g = np.ones(self.n, dtype=bool) if case.guard is None else \
-                self._bool_mask(case.guard, osc, "the guard of `when`")
-            take = g & ~done
-            dist = self._obs_outcome(case.outcome, osc, take, a)
+            # Each case is checked even after an error in an earlier one: their errors are
+            # independent, and all of them are reported.
+            try:
+                g = np.ones(self.n, dtype=bool) if case.guard is None else \
+                    self._bool_mask(case.guard, osc, "the guard of `when`")
+                take = g & ~done
+                dist = self._obs_outcome(case.outcome, osc, take, a)
+            except SciltlError as e:
+                errors.extend(e.diagnostics)
+                continue
             out[take] = dist[take]
             done |= take
+        if errors:
+            raise SciltlError(errors)
         if not done.all() and not self.probe:
             k = int(np.flatnonzero(~done)[0])
             raise self.ev.err(f"no case of this `observe` applies to state {self.space.name(k)}"

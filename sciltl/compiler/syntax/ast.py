@@ -78,10 +78,36 @@ class Unary(Expr):
 
 @dataclass(frozen=True)
 class Bounded(Expr):
-    """``F[<=bound] arg``."""
+    """``F[<=bound] arg``, ``G[<=bound] arg`` or ``X[bound] arg`` (``op``: F, G or X)."""
 
     bound: Expr
     arg: Expr
+    op: str = "F"
+
+
+@dataclass(frozen=True)
+class BoundedUntil(Expr):
+    """``left U[<=bound] right``: ``right`` within ``bound`` steps, ``left`` until then."""
+
+    bound: Expr
+    left: Expr
+    right: Expr
+
+
+@dataclass(frozen=True)
+class Str(Expr):
+    """``"tiger-left"``: a quoted name, for values that are not identifiers (Cassandra's)."""
+
+    value: str
+
+
+@dataclass(frozen=True)
+class Did(Expr):
+    """``did(action)`` or ``did(family[k])``: the step's letter records the action just taken."""
+
+    action: str
+    index: Optional[Expr] = None
+    name_span: Optional[Span] = _span()
 
 
 @dataclass(frozen=True)
@@ -122,9 +148,11 @@ class BeliefOf(Expr):
 
 @dataclass(frozen=True)
 class ProbOf(Expr):
-    """``P(condition)``: the belief mass of the states meeting a condition."""
+    """``P(condition)``, the belief mass of the states meeting a condition; with ``given``,
+    the conditional ``P(condition given given)`` (only inside a comparison with a constant)."""
 
     cond: Expr
+    given: Optional[Expr] = None
 
 
 @dataclass(frozen=True)
@@ -252,6 +280,7 @@ class ObsCase(Node):
 class Observe(Node):
     after: tuple[str, ...]         # the actions it applies to; () = all
     cases: tuple[ObsCase, ...]
+    after_spans: tuple = _span()   # where each name of ``after`` is written
 
 
 # ---- declarations --------------------------------------------------------------------------

@@ -7,6 +7,7 @@ out as ``SciltlError`` with a span.
 from __future__ import annotations
 
 import functools
+import re
 from importlib import resources
 from pathlib import Path
 
@@ -43,7 +44,18 @@ def grammar_text() -> str:
 @functools.lru_cache(maxsize=1)
 def _parser() -> Lark:
     return Lark(grammar_text(), parser="lalr", propagate_positions=True,
-                maybe_placeholders=True, lexer="contextual")
+                maybe_placeholders=True, lexer="contextual", start=["start", "expr_start"])
+
+
+@functools.lru_cache(maxsize=1)
+def _literal_terminals() -> dict[str, str]:
+    """Terminal name -> its text, for the terminals lark names itself (``__ANON_5`` is ``<=``),
+    so that no internal name reaches a message."""
+    out = {}
+    for t in _parser().terminals:
+        if t.pattern.type == "str":
+            out[t.name] = t.pattern.value
+    return out
 
 
 def _span(file: str, meta) -> Span | None:
@@ -191,8 +203,9 @@ class _Build(Transformer):
         return tuple(ch)
 
     def observe_decl(self, meta, ch):
-        after = tuple(str(t) for t in ch[0]) if ch[0] is not None else ()
-        return A.Observe(after, tuple(ch[1:]), span=self._s(meta))
+        toks = ch[0] if ch[0] is not None else []
+        return A.Observe(tuple(str(t) for t in toks), tuple(ch[1:]), span=self._s(meta),
+                         after_spans=tuple(self._t(t) for t in toks))
 
     def obs_when(self, meta, ch):
         return A.ObsCase(ch[0], ch[1], span=self._s(meta))
@@ -234,8 +247,17 @@ class _Build(Transformer):
     def temporal_op(self, meta, ch):
         return A.Unary(str(ch[0]), ch[1], span=self._s(meta))
 
+    def expr_start(self, meta, ch):
+        return ch[0]
+
     def bounded_op(self, meta, ch):
-        return A.Bounded(ch[1], ch[2], span=self._s(meta))
+        return A.Bounded(ch[1], ch[2], op=str(ch[0]), span=self._s(meta))
+
+    def next_k_op(self, meta, ch):
+        return A.Bounded(ch[1], ch[2], op="X", span=self._s(meta))
+
+    def bounded_until_op(self, meta, ch):
+        return A.BoundedUntil(ch[2], ch[0], ch[3], span=self._s(meta))
 
     def compare(self, meta, ch):
         return A.Compare(tuple(str(t) for t in ch[1::2]), tuple(ch[0::2]), span=self._s(meta))
@@ -271,6 +293,15 @@ class _Build(Transformer):
     def tuple(self, meta, ch):
         return A.Tuple(tuple(ch), span=self._s(meta))
 
+    def prob_given(self, meta, ch):
+        return A.ProbOf(ch[1], given=ch[2], span=self._s(meta))
+
+    def string(self, meta, ch):
+        return A.Str(str(ch[0])[1:-1], span=self._s(meta))
+
+    def did(self, meta, ch):
+        return A.Did(str(ch[1]), ch[2], span=self._s(meta), name_span=self._t(ch[1]))
+
     def belief(self, meta, ch):
         return A.BeliefOf(ch[1], span=self._s(meta))
 
@@ -281,15 +312,29 @@ class _Build(Transformer):
         return A.ExpectOf(ch[1], span=self._s(meta))
 
 
+_COMMENT = re.compile(r"//[^\n]*|/\*(?:.|\n)*?\*/")
+
+
 def _describe(tok) -> str:
     if tok is None or getattr(tok, "type", None) == "$END":
         return "end of input"
     return repr(str(tok))
 
 
+def _token_text(name: str) -> str:
+    """How a message shows a terminal: its text or a description, never lark's own name."""
+    if name in _TOKEN_TEXT:
+        return _TOKEN_TEXT[name]
+    lit = _literal_terminals().get(name)
+    if lit is not None:
+        return repr(lit)
+    if name.isupper() and not name.startswith("__"):
+        return f"'{name.lower()}'"
+    return "a token"
+
+
 def _expected(names) -> str:
-    pretty = sorted({_TOKEN_TEXT.get(n, f"'{n.lower()}'" if n.isupper() and not n.startswith("__")
-                                     else n) for n in names})
+    pretty = sorted({_token_text(n) for n in names})
     if len(pretty) > 8:
         return ""
     return " (expected " + ", ".join(pretty) + ")"
@@ -319,15 +364,41 @@ def _syntax_error(file: str, text: str, err: lark.exceptions.UnexpectedInput) ->
         else:
             end = (tok.end_column or col + 1) if (tok.end_line or line) == line else col + 1
         msg = f"syntax error: unexpected {_describe(tok)}" + _expected(expected)
+        prev = _previous_token_end(text, getattr(tok, "start_pos", None))
+        if "SEMICOLON" in expected and prev is not None and prev[0] < line:
+            # A `;` forgotten at the end of a line: point there, not at the next declaration.
+            pline, pcol = prev
+            return SciltlError(f"syntax error: missing ';' (found {_describe(tok)} on line "
+                               f"{line})", Span(file, pline, pcol, pline, pcol + 1))
     return SciltlError(msg, Span(file, line, col, line, max(end, col + 1)))
+
+
+def _previous_token_end(text: str, pos: int | None) -> tuple[int, int] | None:
+    """(line, column) just after the last non-blank, non-comment text before offset ``pos``."""
+    if pos is None:
+        return None
+    # Blank out comments so that the text before ``pos`` ends with the previous token.
+    head = _COMMENT.sub(lambda m: " " * len(m.group(0)), text[:pos]).rstrip()
+    if not head:
+        return None
+    line = head.count("\n") + 1
+    col = len(head) - (head.rfind("\n") + 1) + 1
+    return line, col
 
 
 def parse(text: str, file: str = "<input>") -> A.Program:
     """Parse a whole .sciltl source into a ``Program``; raises ``SciltlError`` on bad input."""
+    prog = _parse(text, file, "start")
+    assert isinstance(prog, A.Program)     # what the `start` rule builds
+    return prog
+
+
+def _parse(text: str, file: str, start: str) -> A.Node:
+    """The AST of ``text`` read from the grammar rule ``start``."""
     if text.startswith("\ufeff"):   # a byte-order mark some editors write: not part of the text
         text = text[1:]
     try:
-        tree = _parser().parse(text)
+        tree = _parser().parse(text, start=start)
     except lark.exceptions.UnexpectedInput as err:
         raise _syntax_error(file, text, err) from None
     except RecursionError:
@@ -351,8 +422,8 @@ def parse_file(path: str | Path) -> tuple[A.Program, str]:
 
 
 def parse_expr(text: str, file: str = "<expr>") -> A.Expr:
-    """Parse one expression (e.g. a spec given on the command line)."""
-    prog = parse(f"spec __expr := {text};", file)
-    decl = prog.decls[0]
-    assert isinstance(decl, A.SpecDecl)    # the one declaration written just above
-    return decl.body
+    """Parse one expression (e.g. a spec given on the command line); its spans are columns of
+    ``text`` itself."""
+    e = _parse(text, file, "expr_start")
+    assert isinstance(e, A.Expr)    # what the `expr_start` rule builds
+    return e

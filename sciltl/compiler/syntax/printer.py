@@ -35,7 +35,14 @@ def _expr(e: A.Node) -> tuple[str, int]:
     if isinstance(e, A.BeliefOf):
         return f"b[{expr(e.index)}]", _ATOM
     if isinstance(e, A.ProbOf):
+        if e.given is not None:
+            return f"P({expr(e.cond)} given {expr(e.given)})", _ATOM
         return f"P({expr(e.cond)})", _ATOM
+    if isinstance(e, A.Str):
+        return f'"{e.value}"', _ATOM
+    if isinstance(e, A.Did):
+        idx = f"[{expr(e.index)}]" if e.index is not None else ""
+        return f"did({e.action}{idx})", _ATOM
     if isinstance(e, A.ExpectOf):
         return f"E[{expr(e.expr)}]", _ATOM
     if isinstance(e, A.Unary):
@@ -44,7 +51,11 @@ def _expr(e: A.Node) -> tuple[str, int]:
         sep = "" if e.op == "!" else " "
         return e.op + sep + expr(e.arg, _UNARY), _UNARY
     if isinstance(e, A.Bounded):
-        return f"F[<={expr(e.bound)}] " + expr(e.arg, _UNARY), _UNARY
+        bound = f"[{expr(e.bound)}]" if e.op == "X" else f"[<={expr(e.bound)}]"
+        return f"{e.op}{bound} " + expr(e.arg, _UNARY), _UNARY
+    if isinstance(e, A.BoundedUntil):
+        return (f"{expr(e.left, _UNARY)} U[<={expr(e.bound)}] {expr(e.right, _UNTIL)}",
+                _UNTIL)
     if isinstance(e, A.Compare):
         parts = [expr(e.operands[0], _ADD)]
         for op, x in zip(e.ops, e.operands[1:]):

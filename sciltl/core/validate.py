@@ -79,6 +79,17 @@ class _Collector:
         if k < MAX_PER_KIND:
             self.items.append(Diagnostic(message, span))
 
+    def take(self, kind: str, n: int) -> int:
+        """How many of ``n`` problems still get a message of their own; the rest are counted.
+
+        A 4-million-state model with no transitions would otherwise build (and drop) millions of
+        messages: 15 s for 200,000 states."""
+        room = max(MAX_PER_KIND - self._counts.get(kind, 0), 0)
+        if n > room:
+            self._counts[kind] = self._counts.get(kind, 0) + n - room
+            return room
+        return n
+
     def finish(self) -> None:
         for kind, k in self._counts.items():
             if k > MAX_PER_KIND:
@@ -123,19 +134,19 @@ def validate_model(model: Model, spans: SpanLookup | None = None) -> None:
         else:
             dup_rows = []
         avail = np.ones(S, bool) if m.available is None else m.available[a]
-        for s in sorted(bad_rows):
+        listed = sorted(bad_rows)
+        for s in listed[:out.take("T", len(listed))]:
             q = p[indptr[s]:indptr[s + 1]]
             j = int(np.flatnonzero(~np.isfinite(q) | (q < 0))[0])
             to = int(idx[indptr[s] + j])
             out.add("T", f"transition T({sname(s)}, {act}, {sname(to)}) = {_fmt(float(q[j]))} "
                          "is not a probability", _lookup(spans, "T", a, s))
-        for s in dup_rows:
+        for s in dup_rows[:out.take("T", len(dup_rows))]:
             out.add("T", f"transition row T({sname(s)}, {act}, ·) lists a successor twice",
                     _lookup(spans, "T", a, s))
         off = np.flatnonzero(avail & (np.abs(sums - 1.0) > ROW_TOL))
-        for s in off.tolist():
-            if s in bad_rows:
-                continue
+        off_rows = [s for s in off.tolist() if s not in bad_rows]
+        for s in off_rows[:out.take("T", len(off_rows))]:
             if counts[s] == 0:
                 msg = (f"no transitions for action {act} in state {sname(s)}: "
                        f"T({sname(s)}, {act}, ·) sums to 0, not 1")
@@ -146,20 +157,21 @@ def validate_model(model: Model, spans: SpanLookup | None = None) -> None:
 
     O = m.O
     badO = ~np.isfinite(O) | (O < 0)
-    for a, s, o in np.argwhere(badO).tolist():
+    for a, s, o in np.argwhere(badO)[:out.take("O", int(badO.sum()))].tolist():
         out.add("O", f"observation probability O({m.actions[a]}, {sname(s)}, "
                      f"{m.observations[o]}) = {_fmt(float(O[a, s, o]))} is not a probability",
                 _lookup(spans, "O", a, s))
     osums = np.where(badO, 0.0, O).sum(axis=2)
     rowbad = badO.any(axis=2)
-    for a, s in np.argwhere((np.abs(osums - 1.0) > ROW_TOL) & ~rowbad).tolist():
+    off_o = (np.abs(osums - 1.0) > ROW_TOL) & ~rowbad
+    for a, s in np.argwhere(off_o)[:out.take("O", int(off_o.sum()))].tolist():
         out.add("O", f"observation row O({m.actions[a]}, {sname(s)}, ·) sums to "
                      f"{_fmt(float(osums[a, s]))}, not 1 (tolerance {ROW_TOL:g})",
                 _lookup(spans, "O", a, s))
 
     b = m.init
     badI = ~np.isfinite(b) | (b < 0)
-    for s in np.flatnonzero(badI).tolist():
+    for s in np.flatnonzero(badI)[:out.take("init", int(badI.sum()))].tolist():
         out.add("init", f"initial probability of state {sname(s)} is {_fmt(float(b[s]))}, "
                         "not a probability",
                 _lookup(spans, "init", -1, s) or _lookup(spans, "init", -1, -1))

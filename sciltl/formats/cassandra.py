@@ -33,15 +33,26 @@ from pathlib import Path
 import numpy as np
 
 from sciltl.errors import SciltlError, Span, read_text
+from sciltl.core.limits import (MAX_ACTIONS, MAX_COUNT_DIGITS, MAX_OBSERVATIONS, MAX_STATES,
+                                MAX_TABLE_ENTRIES, size_problem)
 from sciltl.core.model import ROW_TOL, Model
 from sciltl.core.validate import validate_model
 
 RENORM_TOL = 1e-5
 
 _TOKEN = re.compile(r"[^\s:#]+|:")
-_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?\Z")
-_INT = re.compile(r"\d+\Z")
+# ASCII digits only (Python's \d and int() also take U+FF11 and other scripts' digits, which no
+# other reader of the format accepts), and one way to match each number: ``\d+\.?\d*`` could
+# split a run of digits anywhere, so a long digit run that fails at its end backtracked
+# quadratically (a 100 KB file took minutes).
+_NUMBER = re.compile(r"[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\Z")
+_INT = re.compile(r"[0-9]+\Z")
+# Entries the reader may write into its transition rows (dicts, ~100 bytes an entry): a quarter
+# of MAX_TABLE_ENTRIES keeps the worst wildcard file (``T: * uniform``) under ~500 MiB.
+MAX_WRITTEN = MAX_TABLE_ENTRIES // 16
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-.+']*\Z")
+_MOST = {"states": (MAX_STATES, "MAX_STATES"), "actions": (MAX_ACTIONS, "MAX_ACTIONS"),
+         "observations": (MAX_OBSERVATIONS, "MAX_OBSERVATIONS")}
 _HEADER = ("discount", "values", "states", "actions", "observations")
 _ENTRY = ("T", "O", "R")
 # Words that begin a line of the format: as names they would make a forgotten ':' swallow the
@@ -152,11 +163,17 @@ class _Parser:
         tok = self.peek()
         if (tok is not None and _INT.match(tok)
                 and (self.i + 1 >= self.n or self._keyword_at(self.i + 1))):
+            if len(tok.lstrip("0")) > MAX_COUNT_DIGITS:   # before int(): 5,000 digits raise
+                raise self.err(f"{len(tok):,}-digit count of {kind}: too large for any limit")
             n = int(tok)
             if n < 1:
                 raise self.err(f"a model needs at least one {kind[:-1]}, the header says {n}")
+            most = _MOST[kind]
+            if n > most[0]:
+                raise self.err(f"the header declares {n:,} {kind}, more than the limit of "
+                               f"{most[0]:,} ({most[1]})")
             self.i += 1
-            return None, n, [self.span(i0)] * n
+            return None, n, [self.span(i0)]    # one span: the count declares them all
         out: list[str] = []
         spans: list[Span] = []
         seen: dict[str, int] = {}
@@ -197,6 +214,10 @@ class _Space:
     def label(self, k: int) -> str:
         return self.names[k] if self.names else str(k)
 
+    def decl_of(self, k: int) -> Span:
+        """Where item ``k`` is declared: its name, or the count that declares them all."""
+        return self.decl[k] if self.names else self.decl[0]
+
 
 def _ref(p: _Parser, space: _Space, allow_star: bool = True) -> _Sel:
     tok = p.peek()
@@ -206,9 +227,9 @@ def _ref(p: _Parser, space: _Space, allow_star: bool = True) -> _Sel:
         p.i += 1
         return _Sel(None)
     if _INT.match(tok):
-        k = int(tok)
+        k = int(tok) if len(tok.lstrip("0")) <= MAX_COUNT_DIGITS else space.n
         if k >= space.n:
-            raise p.err(f"{space.kind} index {k} is out of range: the header declares {space.n} "
+            raise p.err(f"{space.kind} index {tok[:30]} is out of range: the header declares {space.n} "
                         f"{space.kind}s (numbered from 0)")
         p.i += 1
         return _Sel(k)
@@ -254,6 +275,12 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
                         f"T:/O:/R: entries), found {p.what()}")
     St, Ac, Ob = spaces["states"], spaces["actions"], spaces["observations"]
     S, A, Z = St.n, Ac.n, Ob.n
+    # Every array below is sized from these three counts: check them before the first one.
+    too_big = size_problem(S, A, Z)
+    if too_big is not None:
+        # Point at the count that is too large; for the product, at the states.
+        culprit = (Ac if size_problem(1, A, 1) else Ob if size_problem(1, 1, Z) else St)
+        raise SciltlError(f"the model has {too_big}", culprit.decl[0])
     spans: list[Span] = []
     notes: list[str] = []
 
@@ -292,13 +319,31 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
         init_span = len(spans) - 1
 
     # -- entries --------------------------------------------------------------------------------
-    rows: list[list[dict[int, float] | None]] = [[None] * S for _ in range(A)]
+    # Per action, the rows an entry touched (state -> {successor: probability}): rows no entry
+    # touches cost nothing, so a large header with few entries is cheap.
+    rows: list[dict[int, dict[int, float]]] = [{} for _ in range(A)]
     T_src = np.full((A, S), -1, np.int32)
     O = np.zeros((A, S, Z))
     O_src = np.full((A, S), -1, np.int32)
     last = "the header"
+    written = 0   # entries written into rows so far (overwritten ones too: it bounds the time)
 
-    def set_row(a_sel: _Sel, s_sel: _Sel, row: dict[int, float], sid: int) -> None:
+    def charge(n: int, i0: int) -> None:
+        """Count ``n`` more written entries, refusing the entry at token i0 past MAX_WRITTEN."""
+        nonlocal written
+        written += max(n, 1)
+        if written > MAX_WRITTEN:
+            raise p.err(f"the transition entries would exceed the limit of {MAX_WRITTEN:,} "
+                        f"(MAX_TABLE_ENTRIES / 16, for this reader's rows): wildcards and uniform "
+                        f"rows count every entry they set", i0, p.i - 1)
+
+    def nsel(sel: _Sel, n: int) -> int:
+        return n if sel.index is None else 1
+
+    def set_row(a_sel: _Sel, s_sel: _Sel, row: dict[int, float], sid: int, i0: int,
+                charged: bool = False) -> None:
+        if not charged:
+            charge(nsel(a_sel, A) * nsel(s_sel, S) * len(row), i0)
         for a in a_sel.each(A):
             r = rows[a]
             for s in s_sel.each(S):
@@ -326,11 +371,10 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
                     prob = p.number("a probability")
                     spans.append(p.span(i0, p.i - 1))
                     sid = len(spans) - 1
+                    charge(nsel(a_sel, A) * nsel(s_sel, S) * nsel(t_sel, S), i0)
                     for a in a_sel.each(A):
                         for s in s_sel.each(S):
-                            r = rows[a][s]
-                            if r is None:
-                                r = rows[a][s] = {}
+                            r = rows[a].setdefault(s, {})
                             if t_sel.index is None:
                                 # Zeros are dropped: "T: * : * : * 0.0" then clears in O(A*S).
                                 if prob == 0.0:
@@ -347,6 +391,7 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
                 tok = p.peek()
                 if tok == "uniform":
                     p.i += 1
+                    charge(nsel(a_sel, A) * nsel(s_sel, S) * S, i0)  # before the row is built
                     row = dict.fromkeys(range(S), 1.0 / S)
                 elif tok == "reset":
                     p.i += 1
@@ -356,23 +401,24 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
                     vals = p.numbers(S, f"a row of T ({S} states)")
                     row = {j: v for j, v in enumerate(vals) if v != 0.0}
                 spans.append(p.span(i0, p.i - 1))
-                set_row(a_sel, s_sel, row, len(spans) - 1)
+                set_row(a_sel, s_sel, row, len(spans) - 1, i0, charged=tok == "uniform")
             else:
                 tok = p.peek()
                 if tok in ("uniform", "identity"):
                     p.i += 1
                     spans.append(p.span(i0, p.i - 1))
                     sid = len(spans) - 1
+                    charge(nsel(a_sel, A) * S * (S if tok == "uniform" else 1), i0)
                     for s in range(S):
                         row = dict.fromkeys(range(S), 1.0 / S) if tok == "uniform" else {s: 1.0}
-                        set_row(a_sel, _Sel(s), row, sid)
+                        set_row(a_sel, _Sel(s), row, sid, i0, charged=True)
                 else:
                     for s in range(S):
                         r0 = p.i
                         vals = p.numbers(S, f"row {s} of the {S}x{S} matrix of T")
                         spans.append(p.span(i0, p.i - 1) if s == 0 else p.span(r0, p.i - 1))
                         set_row(a_sel, _Sel(s), {j: v for j, v in enumerate(vals) if v != 0.0},
-                                len(spans) - 1)
+                                len(spans) - 1, i0)
         elif kw == "O":
             if p.peek() == ":":
                 p.i += 1
@@ -432,7 +478,7 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
         notes.append(f"the start vector summed to {tot:.12g} and was rescaled to sum to 1")
     count, worst = 0, 0.0
     for a in range(A):
-        for s, r in enumerate(rows[a]):
+        for r in rows[a].values():
             if r:
                 sm = sum(r.values())
                 dev = abs(sm - 1.0)
@@ -455,12 +501,14 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
     for a in range(A):
         idx: list[int] = []
         prb: list[float] = []
-        for s, r in enumerate(rows[a]):
-            if r:
-                for k in sorted(r):
-                    idx.append(k)
-                    prb.append(r[k])
-            indptr[a, s + 1] = len(idx)
+        counts = np.zeros(S, np.int64)
+        for s in sorted(rows[a]):
+            r = rows[a][s]
+            counts[s] = len(r)
+            for k in sorted(r):
+                idx.append(k)
+                prb.append(r[k])
+        indptr[a, 1:] = np.cumsum(counts)
         T_indices.append(np.array(idx, np.int32))
         T_probs.append(np.array(prb, np.float64))
 
@@ -486,7 +534,7 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
             return spans[init_span] if init_span >= 0 else None
         src = (T_src if kind == "T" else O_src)[a, s]
         # A row no entry touched: point at the action's declaration.
-        return spans[src] if src >= 0 else Ac.decl[a]
+        return spans[src] if src >= 0 else Ac.decl_of(a)
 
     validate_model(model, where)
     return model

@@ -72,6 +72,7 @@ class _Collector:
     def __init__(self) -> None:
         self.items: list[Diagnostic] = []
         self._counts: dict[str, int] = {}
+        self._skipped: dict[str, int] = {}     # counted by take(), never built
 
     def add(self, kind: str, message: str, span: Span | None) -> None:
         k = self._counts.get(kind, 0)
@@ -84,14 +85,15 @@ class _Collector:
 
         A 4-million-state model with no transitions would otherwise build (and drop) millions of
         messages: 15 s for 200,000 states."""
-        room = max(MAX_PER_KIND - self._counts.get(kind, 0), 0)
+        room = max(MAX_PER_KIND - self._counts.get(kind, 0) - self._skipped.get(kind, 0), 0)
         if n > room:
-            self._counts[kind] = self._counts.get(kind, 0) + n - room
+            self._skipped[kind] = self._skipped.get(kind, 0) + n - room
             return room
         return n
 
     def finish(self) -> None:
-        for kind, k in self._counts.items():
+        for kind in {**self._counts, **self._skipped}:
+            k = self._counts.get(kind, 0) + self._skipped.get(kind, 0)
             if k > MAX_PER_KIND:
                 what = {"T": "transition rows", "O": "observation rows",
                         "init": "initial entries"}[kind]

@@ -229,8 +229,8 @@ def _ref(p: _Parser, space: _Space, allow_star: bool = True) -> _Sel:
     if _INT.match(tok):
         k = int(tok) if len(tok.lstrip("0")) <= MAX_COUNT_DIGITS else space.n
         if k >= space.n:
-            raise p.err(f"{space.kind} index {tok[:30]} is out of range: the header declares {space.n} "
-                        f"{space.kind}s (numbered from 0)")
+            raise p.err(f"{space.kind} index {tok[:30]} is out of range: the header declares "
+                        f"{space.n} {space.kind}s (numbered from 0)")
         p.i += 1
         return _Sel(k)
     named = space.index.get(tok)

@@ -25,6 +25,7 @@ import numpy as np
 import yaml
 
 from sciltl.errors import Diagnostic, SciltlError, Span, read_text
+from sciltl.core.limits import MAX_STATES, size_problem
 from sciltl.core.model import Model
 from sciltl.core.validate import validate_model
 
@@ -56,6 +57,10 @@ for _cls in (_Loader, _Dumper):
 TOP_KEYS = ("name", "variables", "states", "actions", "observations", "initial", "transitions",
             "observation", "unavailable", "meta")
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+# What numpy's loadtxt reads in a packed table, in ASCII: Python's int()/float() also take
+# full-width digits and underscores, which numpy does not, so the slow path uses these.
+_TABLE_INT = re.compile(r"[0-9]+\Z")
+_TABLE_FLOAT = re.compile(r"[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\Z")
 MAX_ERRORS = 20
 Path_ = tuple  # a path into the YAML document: mapping keys and list indices
 
@@ -171,13 +176,13 @@ def _is_int(x: Any) -> TypeGuard[int]:
 
 def _prob(x: Any) -> float | None:
     """A probability as written: a number, or a string such as ``1/3`` or ``1e-5``."""
-    if _is_int(x) or isinstance(x, float):
-        return float(x)
-    if isinstance(x, str):
-        try:
+    try:
+        if _is_int(x) or isinstance(x, float):
+            return float(x)
+        if isinstance(x, str):
             return float(Fraction(x.strip())) if "/" in x else float(x)
-        except (ValueError, ZeroDivisionError):
-            return None
+    except (ValueError, ZeroDivisionError, OverflowError):  # OverflowError: 10**400 as a float
+        return None
     return None
 
 
@@ -287,6 +292,10 @@ def _variables(ctx: _Ctx, data: Any) -> tuple[tuple[str, ...], tuple[tuple, ...]
             if set(dom) != {"min", "max"} or not _is_int(lo) or not _is_int(hi) or lo > hi:
                 ctx.add("an integer range domain is {min: <int>, max: <int>} with min <= max", path)
                 continue
+            if hi - lo + 1 > MAX_STATES:    # before the values are made: 0..10**12 is 8 TB
+                ctx.add(f"the domain of {name} has {hi - lo + 1:,} values, more than the limit "
+                        f"of {MAX_STATES:,} states (MAX_STATES)", path)
+                continue
             dvals: tuple = tuple(range(lo, hi + 1))
         elif isinstance(dom, list) and dom:
             bad = [i for i, x in enumerate(dom) if not (_is_int(x) or (isinstance(x, str) and x))]
@@ -313,6 +322,12 @@ def _state_values(ctx: _Ctx, data: Any, var_names: tuple[str, ...],
                   domains: tuple[tuple, ...]) -> np.ndarray:
     V = len(var_names)
     if data == "product":
+        count = 1
+        for d in domains:          # Python ints: the product cannot overflow
+            count *= len(d)
+        if count > MAX_STATES:
+            ctx.fatal(f"'states: product' has {count:,} states, more than the limit of "
+                      f"{MAX_STATES:,} (MAX_STATES)", ("states",))
         grids = np.indices([len(d) for d in domains]).reshape(V, -1).T
         return np.ascontiguousarray(grids, dtype=np.int32)
     if not isinstance(data, list) or not data:
@@ -451,21 +466,22 @@ def _packed(ctx: _Ctx, text: str, path: Path_, fields: tuple[str, ...],
                     f"{len(parts)}", path + (_Line(ln),))
             continue
         for q in range(k):
-            try:
-                v = int(parts[q])
-            except ValueError:
-                v = -1
+            tok = parts[q]
+            # Short ASCII digit runs only: int() would take '１' and raise past 4,300 digits.
+            v = int(tok) if _TABLE_INT.match(tok) and len(tok) <= 18 else -1
             if not 0 <= v < limits[q]:
                 ctx.add(f"{fields[q]} must be an index 0..{limits[q] - 1} here, found {parts[q]!r}",
                         path + (_Line(ln),))
                 break
         else:
-            try:
-                float(parts[k])
-            except ValueError:
-                ctx.add(f"expected a probability, found {parts[k]!r}", path + (_Line(ln),))
+            if not _TABLE_FLOAT.match(parts[k]) and parts[k].lower() not in (
+                    "nan", "inf", "-inf", "+inf"):
+                ctx.add(f"expected a probability, found {parts[k][:40]!r}", path + (_Line(ln),))
     ctx.check()
-    raise AssertionError("unreachable: numpy rejected a table that reads line by line")
+    # numpy refused the table, yet no line is wrong by the rules above: say so, not crash.
+    ctx.fatal("this table could not be read as numbers (one entry per line: "
+              f"'{' '.join(fields)} prob')", path)
+    raise AssertionError("ctx.fatal raises")
 
 
 def _content_lines(text: str) -> list[int]:
@@ -631,6 +647,9 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
     actions = _names(ctx, data["actions"], "actions", "action")
     observations = _names(ctx, data["observations"], "observations", "observation")
     S, A, Z = int(values.shape[0]), len(actions), len(observations)
+    too_big = size_problem(S, A, Z)
+    if too_big is not None:    # before the (A, S, Z) observation array and the others
+        ctx.fatal(f"the model has {too_big}", ("states",))
     states = _States(var_names, domains, values)
     acts = _Actions(actions)
     obs_index = {o: k for k, o in enumerate(observations)}

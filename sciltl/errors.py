@@ -81,6 +81,11 @@ class SciltlError(Exception):
         return "\n".join(d.render(sources) for d in self.diagnostics)
 
 
+class CommandLineError(SciltlError):
+    """An error in a command-line value rather than in a file (``--set NN=7`` naming no
+    constant): the CLI exits 2 for it, as for its other usage errors."""
+
+
 class DiagnosticBag:
     """Collects independent errors so that several can be reported together."""
 

@@ -131,7 +131,7 @@ def test_several_independent_errors_are_reported_together(tmp_path, capsys):
 def test_unknown_set_constant(tmp_path, capsys):
     f = tmp_path / "s.sciltl"
     f.write_text(BASE + "spec s := F done;\n")
-    assert main(["check", str(f), "--set", "Q=3"]) == 1
+    assert main(["check", str(f), "--set", "Q=3"]) == 2   # the command line is wrong: usage
     assert "--set Q=3: the file declares no constant `Q`" in capsys.readouterr().err
 
 

@@ -440,5 +440,5 @@ def test_cli_solve_errors(capsys):
                  "--max-nodes", "20"]) == 1
     err = capsys.readouterr().err
     assert "the reachable product beliefs exceed 20 nodes" in err and "Traceback" not in err
-    assert main(["solve", TIGER, "--horizon", "soon"]) == 1
+    assert main(["solve", TIGER, "--horizon", "soon"]) == 2   # a command-line error: usage
     assert "--horizon must be" in capsys.readouterr().err

@@ -1,7 +1,9 @@
 """``sciltlc``: the command line.
 
 Exit codes: 0 success; 1 errors in the user's input (printed as ``file:line:col: error: ...``
-with the source line and a caret); 2 usage errors.
+with the source line and a caret); 2 usage errors: the command line itself (an unknown option,
+a value out of range, ``--set`` naming no constant, an output path that cannot be written),
+printed after the subcommand's usage. ``run`` has its own codes for how the run ended.
 """
 from __future__ import annotations
 
@@ -12,7 +14,7 @@ from typing import Optional, Sequence
 from sciltl._version import __version__
 from sciltl.cli import check, dfa, model, run, solve, sweep, synth
 from sciltl.cli.common import UsageError
-from sciltl.errors import SciltlError, SourceMap
+from sciltl.errors import CommandLineError, SciltlError, SourceMap
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,16 +43,35 @@ def _sources_of(err: SciltlError) -> Optional[SourceMap]:
     return sm
 
 
+def _usage(sub: Optional[argparse.ArgumentParser], *messages: str) -> None:
+    """A usage error as argparse prints its own: the subcommand's usage, then each message."""
+    prog = "sciltlc"
+    if sub is not None:
+        sub.print_usage(sys.stderr)
+        prog = sub.prog
+    for m in messages:
+        print(f"{prog}: error: {m}", file=sys.stderr)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
     args = ap.parse_args(argv)
     if not getattr(args, "func", None):
         ap.print_help(sys.stderr)
         return 2
+    sub = getattr(args, "_parser", None)
     try:
         return int(args.func(args) or 0)
     except UsageError as e:
-        print(f"sciltlc: error: {e}", file=sys.stderr)
+        _usage(sub, str(e))
+        return 2
+    except CommandLineError as e:
+        # Messages about the command line itself are plain; one about a place (inside a
+        # --set value) keeps its place and caret.
+        _usage(sub, *[d.message for d in e.diagnostics if d.span is None])
+        for d in e.diagnostics:
+            if d.span is not None:
+                print(d.render(_sources_of(e)), file=sys.stderr)
         return 2
     except SciltlError as e:
         print(e.render(_sources_of(e)), file=sys.stderr)

@@ -6,10 +6,14 @@ import json
 import sys
 from typing import Any
 
-from sciltl.cli.common import add_common, parse_sets
+from sciltl.cli.common import add_common, add_compile, add_subcommand, parse_sets
 from sciltl.compiler.abstraction import abstract
 from sciltl.compiler.check.checker import CheckedProgram, check_file
+from sciltl.compiler.frontend import compile_program
+from sciltl.compiler.labeling import lower
 from sciltl.core.ltl import to_text
+from sciltl.runtime.labeling_eval import compile_labeling
+from sciltl.runtime.product import ACCEPTED, VIOLATED, initial_state
 
 
 def _domain_text(dom: tuple) -> str:
@@ -20,8 +24,20 @@ def _domain_text(dom: tuple) -> str:
     return "{" + shown + "}"
 
 
-def summary(prog: CheckedProgram) -> dict[str, Any]:
-    """The check summary as plain data (printed as text or JSON)."""
+def initial_verdict(prog: CheckedProgram, spec: str, backend: str = "auto",
+                    timeout: float = 30.0, eps: float = 1e-9) -> tuple[str | None, int]:
+    """Whether the initial belief already decides ``spec`` (``accepted``/``violated`` at step 0,
+    else None), and the size of its DFA."""
+    c = compile_program(prog, spec, backend, timeout)
+    cl = compile_labeling(lower(c.abstraction, eps=eps), prog.model.n_states)
+    x0 = initial_state(prog.model, cl, c.dfa)
+    return (str(x0.status) if x0.status in (ACCEPTED, VIOLATED) else None), c.dfa.n_states
+
+
+def summary(prog: CheckedProgram, dfa: dict[str, tuple[str | None, int]] | None = None
+            ) -> dict[str, Any]:
+    """The check summary as plain data (printed as text or JSON); ``dfa`` gives each spec's
+    ``initial_verdict`` when the DFAs were built."""
     m = prog.model
     variables = [{"name": n, "domain": _domain_text(tuple(d)), "size": len(d)}
                  for n, d in zip(m.var_names, m.domains)]
@@ -30,16 +46,23 @@ def summary(prog: CheckedProgram) -> dict[str, Any]:
     specs = []
     for n, s in prog.specs.items():
         ab = abstract(s.nnf)
-        specs.append({"name": n, "cosafe": True, "nnf": to_text(s.nnf),
-                      "abstract": to_text(ab.formula),
-                      "propositions": [{"name": p, "predicate": q.text}
-                                       for p, q in zip(ab.props, ab.preds)]})
+        entry = {"name": n, "cosafe": True, "nnf": to_text(s.nnf),
+                 "abstract": to_text(ab.formula),
+                 "propositions": [{"name": p, "predicate": q.text}
+                                  for p, q in zip(ab.props, ab.preds)]}
+        if dfa is not None and n in dfa:
+            entry["initially"], entry["dfa_states"] = dfa[n]
+        specs.append(entry)
     return {"file": prog.file, "model": {"name": m.name, "variables": variables,
                                           "states": m.n_states, "actions": list(m.actions),
                                           "observations": list(m.observations),
                                           "initial_support": int((m.init > 0).sum())},
             "constants": {k: v for k, v in prog.consts.items()},
-            "predicates": preds, "specs": specs}
+            "predicates": preds, "specs": specs, "notes": list(prog.notes),
+            "warnings": [f"spec `{n}` is already "
+                         f"{'satisfied' if v == ACCEPTED else 'violated'} by the initial belief "
+                         f"(at step 0): no action can change that"
+                         for n, (v, _) in (dfa or {}).items() if v is not None]}
 
 
 def _n(k: int, word: str) -> str:
@@ -73,7 +96,8 @@ def _print_summary(d: dict[str, Any]) -> None:
         for s in d["specs"]:
             props = ", ".join(p["name"] for p in s["propositions"])
             n = len(s["propositions"])
-            print(f"  {s['name']}: co-safe; NNF: {s['nnf']}")
+            size = f"; DFA of {_n(s['dfa_states'], 'state')}" if "dfa_states" in s else ""
+            print(f"  {s['name']}: co-safe; NNF: {s['nnf']}{size}")
             print(f"    {n} proposition{'s' if n != 1 else ''}: {props or '(none)'}")
             for p in s["propositions"]:
                 if p["predicate"] != p["name"]:
@@ -81,8 +105,15 @@ def _print_summary(d: dict[str, Any]) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
+    """Check the whole file (every spec must be good), build each spec's DFA and summarize."""
     prog = check_file(args.file, parse_sets(args.set), args.model)
-    d = summary(prog)
+    verdicts = {n: initial_verdict(prog, n, args.backend, args.timeout, args.eps)
+                for n in prog.specs}
+    d = summary(prog, verdicts)
+    for note in d["notes"]:
+        print(f"sciltlc: note: {note}", file=sys.stderr)
+    for w in d["warnings"]:
+        print(f"sciltlc: warning: {w}", file=sys.stderr)
     if args.json:
         json.dump(d, sys.stdout, indent=2, default=str)
         print()
@@ -93,7 +124,9 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``check``."""
-    p = sub.add_parser("check", help="check a file and summarize its model, predicates and specs")
+    p = add_subcommand(sub, "check",
+                       help="check a file and summarize its model, predicates and specs")
     add_common(p)
+    add_compile(p, spec=False)
     p.add_argument("--json", action="store_true", help="print the summary as JSON")
     p.set_defaults(func=cmd_check)

@@ -1,8 +1,18 @@
-"""What the commands share: usage errors, ``--set``, the common options, compiling a spec."""
+"""What the commands share: usage errors, ``--set``, the common options, compiling a spec,
+the validation of option values and of output paths.
+
+Every option means the same on every command that takes it (``--spec``, ``--backend``,
+``--eps``, ``--timeout`` on ``check``, ``dfa``, ``solve``, ``synth`` and ``run``); a value that
+makes no sense is a usage error (exit 2, with the subcommand's usage), found before any work.
+"""
 from __future__ import annotations
 
 import argparse
-from typing import Sequence
+import math
+import os
+import re
+from pathlib import Path
+from typing import Callable, Sequence
 
 from sciltl.compiler.frontend import CompiledSpec, compile_file
 from sciltl.compiler.labeling import lower
@@ -25,6 +35,114 @@ def parse_sets(items: Sequence[str] | None) -> dict[str, str]:
     return out
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """Shows every option's default in ``--help`` (unless its help already says it)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        d = action.default
+        # `is`, not `in`: a default of 0 (--seed) equals False and must still be shown.
+        if "%(default)" in text or "default" in text or d is None or d is False \
+                or d is argparse.SUPPRESS:
+            return text
+        if action.option_strings or action.nargs in (argparse.OPTIONAL, argparse.ZERO_OR_MORE):
+            text += " (default: %(default)s)"
+        return text
+
+
+def add_subcommand(sub: argparse._SubParsersAction, name: str, **kw: object
+                   ) -> argparse.ArgumentParser:
+    """A subcommand's parser that shows defaults and knows itself (for usage on errors)."""
+    p = sub.add_parser(name, formatter_class=HelpFormatter, **kw)  # type: ignore[arg-type]
+    p.set_defaults(_parser=p)
+    return p
+
+
+# ---- option value types: argparse turns their ValueError into a usage error (exit 2) ----------
+
+def _number(text: str, kind: type) -> float:
+    try:
+        v = kind(text)
+    except (ValueError, OverflowError):
+        raise argparse.ArgumentTypeError(f"not {'an integer' if kind is int else 'a number'}: "
+                                         f"{text!r}") from None
+    if kind is float and not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"must be a finite number, not {text!r}")
+    return v
+
+
+def int_range(lo: int, hi: int) -> Callable[[str], int]:
+    """An integer option within ``lo..hi``."""
+    def parse(text: str) -> int:
+        v = int(_number(text, int))
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"must be in {lo:,}..{hi:,}, not {v:,}")
+        return v
+    parse.__name__ = "integer"      # what argparse names in "invalid integer value"
+    return parse
+
+
+def float_range(lo: float, hi: float = math.inf, lo_open: bool = False
+                ) -> Callable[[str], float]:
+    """A finite real option with ``lo <= v`` (``lo < v`` when ``lo_open``) and ``v <= hi``."""
+    def parse(text: str) -> float:
+        v = _number(text, float)
+        if v < lo or (lo_open and v == lo) or v > hi:
+            low = f"> {lo:g}" if lo_open else f">= {lo:g}"
+            high = f" and <= {hi:g}" if hi != math.inf else ""
+            raise argparse.ArgumentTypeError(f"must be {low}{high}, not {text}")
+        return v
+    parse.__name__ = "number"
+    return parse
+
+
+MAX_SEED = 2**63 - 1
+MAX_DEPTH = 1_000_000        # search depth: far past any horizon a decision can search
+MAX_STEPS = 10**9            # horizons and run counts
+positive_int = int_range(1, MAX_STEPS)
+seed_int = int_range(0, MAX_SEED)
+depth_int = int_range(1, MAX_DEPTH)
+positive_float = float_range(0.0, lo_open=True)
+_ADDRESS = re.compile(r"(tcp|tls|ucx|inproc|ws|wss)://[^\s/]+\Z|[A-Za-z0-9_.\-\[\]:]+:\d+\Z")
+
+
+def scheduler_address(text: str) -> str:
+    """``local:N`` or a Dask scheduler address (``tcp://host:port``, ``host:port``)."""
+    t = text.strip()
+    if t.startswith("local"):
+        m = re.fullmatch(r"local:(\d+)", t)
+        if not m or not 1 <= int(m.group(1)) <= 512:
+            raise argparse.ArgumentTypeError(f"write local:N with N in 1..512, not {text!r}")
+        return t
+    if not _ADDRESS.match(t):
+        raise argparse.ArgumentTypeError(f"not a scheduler address: {text!r} (write "
+                                         f"tcp://host:port, host:port or local:N)")
+    return t
+
+
+# ---- output paths: checked before the work, so a typo costs nothing ---------------------------
+
+PLOT_FORMATS = ("png", "svg", "pdf", "jpg", "jpeg", "eps", "ps", "tif", "tiff", "webp")
+
+
+def check_output(path: str | None, option: str, suffixes: Sequence[str] = ()) -> None:
+    """Raise a usage error unless ``path`` can be written (its folder exists and is writable,
+    it is not a folder) and, when ``suffixes`` are given, ends with one of them."""
+    if path is None or path == "-":
+        return
+    p = Path(path)
+    if suffixes and p.suffix.lower().lstrip(".") not in suffixes:
+        raise UsageError(f"{option} {path}: the file name must end with one of "
+                         f"{', '.join('.' + x for x in suffixes)}")
+    if p.is_dir():
+        raise UsageError(f"{option} {path}: is a directory")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.is_dir():
+        raise UsageError(f"{option} {path}: no such directory {parent}")
+    if not os.access(parent, os.W_OK) or (p.exists() and not os.access(p, os.W_OK)):
+        raise UsageError(f"{option} {path}: not writable")
+
+
 def add_common(p: argparse.ArgumentParser) -> None:
     """The input file and the options every file command takes."""
     p.add_argument("file", help="a .sciltl file")
@@ -34,9 +152,23 @@ def add_common(p: argparse.ArgumentParser) -> None:
                    help="use this model (.yaml or .POMDP) instead of the file's own")
 
 
+def add_compile(p: argparse.ArgumentParser, spec: bool = True) -> None:
+    """The options of compiling a spec, the same on every command that compiles one."""
+    if spec:
+        p.add_argument("--spec", help="which spec (default: the first)")
+    p.add_argument("--backend", default="auto", choices=["auto", "mona", "native"],
+                   help="DFA construction: MONA through ltlf2dfa, or the native one "
+                        "(auto: mona when installed)")
+    p.add_argument("--timeout", type=positive_float, default=30.0, metavar="SECONDS",
+                   help="time limit of the MONA backend per DFA")
+    p.add_argument("--eps", type=float_range(0.0, 0.5), default=1e-9,
+                   help="tolerance of non-strict comparisons (SEMANTICS §4)")
+
+
 def compile_spec(args: argparse.Namespace) -> tuple[CompiledSpec, Labeling]:
     """The checked model, the spec's DFA and its labels."""
-    c = compile_file(args.file, args.spec, parse_sets(args.set), args.backend, args.model)
+    c = compile_file(args.file, args.spec, parse_sets(args.set), args.backend, args.model,
+                     timeout=args.timeout)
     return c, lower(c.abstraction, eps=args.eps)
 
 
@@ -61,19 +193,19 @@ def usage(msg: str) -> UsageError:
 
 
 def add_planner(p: argparse.ArgumentParser) -> None:
-    """The search options of ``synth`` and ``run``."""
-    p.add_argument("--spec", help="which spec (default: the first)")
-    p.add_argument("--sims", type=int, default=2000, help="MCTS simulations per decision")
-    p.add_argument("--time-budget", type=float, default=None, metavar="SECONDS",
+    """The search options of ``synth`` and ``run`` (and the compile options)."""
+    p.add_argument("--sims", type=int_range(1, 1 << 24), default=2000,
+                   help="MCTS simulations per decision")
+    p.add_argument("--time-budget", type=positive_float, default=None, metavar="SECONDS",
                    help="search for this long per decision instead of --sims "
-                        "(not reproducible bit for bit)")
-    p.add_argument("--depth", type=int, default=20, help="d_max: the search and rollout depth")
-    p.add_argument("--c", type=float, default=1.0, help="the UCB1 exploration constant")
+                        "(not reproducible bit for bit; default: off, --sims decides)")
+    p.add_argument("--depth", type=depth_int, default=20,
+                   help="d_max: the search and rollout depth")
+    p.add_argument("--c", type=float_range(0.0), default=1.0,
+                   help="the UCB1 exploration constant (>= 0)")
     p.add_argument("--rollout", choices=["uniform", "greedy"], default="uniform",
                    help="rollout policy: uniform (the paper's) or greedy (toward acceptance)")
-    p.add_argument("--reuse", action="store_true", help="keep the subtree between real steps")
-    p.add_argument("--seed", type=int, default=0, help="the seed of every random draw")
-    p.add_argument("--backend", default="auto", choices=["auto", "mona", "native"],
-                   help="DFA construction")
-    p.add_argument("--eps", type=float, default=1e-9,
-                   help="tolerance of non-strict comparisons (SEMANTICS §4)")
+    p.add_argument("--reuse", action="store_true",
+                   help="keep the subtree between real steps (default: off)")
+    p.add_argument("--seed", type=seed_int, default=0, help="the seed of every random draw")
+    add_compile(p)

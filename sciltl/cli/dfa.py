@@ -5,12 +5,15 @@ import argparse
 import json
 import sys
 
-from sciltl.cli.common import add_common, parse_sets
+from sciltl.cli.common import add_common, add_compile, add_subcommand, check_output, parse_sets
 from sciltl.compiler.frontend import compile_file
 from sciltl.formats import dot as render
 
 
 def cmd_dfa(args: argparse.Namespace) -> int:
+    """Compile the spec and print or render its DFA."""
+    check_output(args.svg, "--svg")
+    check_output(args.png, "--png")
     c = compile_file(args.file, args.spec, parse_sets(args.set), args.backend, args.model,
                      timeout=args.timeout)
     legend = c.legend()
@@ -35,15 +38,12 @@ def cmd_dfa(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``dfa``."""
-    p = sub.add_parser("dfa", help="compile a spec to its minimal DFA (DOT, SVG, PNG, JSON)")
+    p = add_subcommand(sub, "dfa",
+                       help="compile a spec to its minimal DFA (DOT, SVG, PNG, JSON)")
     add_common(p)
-    p.add_argument("--spec", help="which spec (default: the first)")
     p.add_argument("--dot", action="store_true", help="print Graphviz DOT (the default)")
     p.add_argument("--svg", metavar="FILE", help="render an SVG picture")
     p.add_argument("--png", metavar="FILE", help="render a PNG picture")
     p.add_argument("--json", action="store_true", help="print the DFA as JSON")
-    p.add_argument("--backend", default="auto", choices=["auto", "mona", "native"],
-                   help="DFA construction: MONA through ltlf2dfa, or the native one "
-                        "(default: mona when installed)")
-    p.add_argument("--timeout", type=float, default=30.0, help="MONA time limit in seconds")
+    add_compile(p)
     p.set_defaults(func=cmd_dfa)

@@ -4,14 +4,16 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sciltl.cli.common import add_common, parse_sets
+from sciltl.cli.common import add_common, add_subcommand, check_output, parse_sets
 from sciltl.compiler.check.checker import check_file
 from sciltl.formats.yaml_model import write_yaml
 
 
 def cmd_model_export(args: argparse.Namespace) -> int:
     """Write the file's model in the YAML schema, to ``--output`` or standard output."""
-    prog = check_file(args.file, parse_sets(args.set), args.model)
+    check_output(args.output, "--output")
+    # The specs are not needed to export the model: a bad one does not block it.
+    prog = check_file(args.file, parse_sets(args.set), args.model, all_specs=False)
     if args.output in (None, "-"):
         write_yaml(prog.model, sys.stdout)
     else:
@@ -23,9 +25,10 @@ def cmd_model_export(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``model export``."""
-    p = sub.add_parser("model", help="work with a file's model (export it as YAML)")
+    p = add_subcommand(sub, "model", help="work with a file's model (export it as YAML)")
     msub = p.add_subparsers(dest="model_command", metavar="SUBCOMMAND", required=True)
-    e = msub.add_parser("export", help="write the model in the YAML schema (docs/model-yaml.md)")
+    e = add_subcommand(msub, "export",
+                       help="write the model in the YAML schema (docs/model-yaml.md)")
     add_common(e)
     e.add_argument("-o", "--output", metavar="FILE", help="where to write (default: stdout)")
     e.set_defaults(func=cmd_model_export)

@@ -4,7 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sciltl.cli.common import add_common, add_planner, compile_spec
+from sciltl.cli.common import add_common, add_planner, add_subcommand, compile_spec, positive_int
 from sciltl.errors import SciltlError
 from sciltl.runtime.controller import Controller
 from sciltl.runtime.product import ACCEPTED, TIMEOUT, VIOLATED
@@ -47,8 +47,10 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``run``."""
-    p = sub.add_parser("run", help="online control: print actions, read observations on stdin")
+    p = add_subcommand(sub, "run",
+                       help="online control: print actions, read observations on stdin")
     add_common(p)
     add_planner(p)
-    p.add_argument("--horizon", type=int, default=None, help="stop after this many steps")
+    p.add_argument("--horizon", type=positive_int, default=None,
+                   help="stop after this many steps (default: no limit)")
     p.set_defaults(func=cmd_run)

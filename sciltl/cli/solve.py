@@ -11,26 +11,48 @@ import argparse
 import json
 import sys
 
-from sciltl.cli.common import add_common, parse_sets
-from sciltl.compiler.frontend import compile_file
-from sciltl.compiler.labeling import lower
+from sciltl.cli.common import (UsageError, add_common, add_compile, add_subcommand, check_output,
+                               compile_spec, int_range, positive_float)
 from sciltl.errors import SciltlError
-from sciltl.runtime.exact.solve import BEYOND_HORIZON, parse_horizon, solve
+from sciltl.runtime.exact.solve import (BEYOND_HORIZON, DEFAULT_MAX_MEMORY,
+                                        estimate_bytes_per_node, parse_horizon, solve)
 from sciltl.runtime.product import ACCEPTED, STUCK, VIOLATED
+
+
+def memory_size(text: str) -> int:
+    """``--max-memory``: bytes, or a number with K, M, G or T (powers of 1024)."""
+    t = text.strip().upper().removesuffix("B").removesuffix("I")
+    scale = 1
+    if t and t[-1] in "KMGT":
+        scale = 1 << (10 * ("KMGT".index(t[-1]) + 1))
+        t = t[:-1]
+    try:
+        v = float(t) * scale
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a size: {text!r} (write e.g. 4G or 512M)") from None
+    if not 1 << 20 <= v <= 1 << 50:
+        raise argparse.ArgumentTypeError(f"must be between 1M and 1P, not {text}")
+    return int(v)
 
 
 def cmd_solve(args: argparse.Namespace) -> int:
     """The exact optimum of a spec within a horizon, as text or JSON; the policy on request."""
-    horizon = parse_horizon(args.horizon)
-    if args.max_nodes < 1:
-        raise SciltlError(f"--max-nodes must be at least 1 (got {args.max_nodes})")
-    if not args.precision > 0:
-        raise SciltlError(f"--precision must be positive (got {args.precision})")
-    c = compile_file(args.file, spec=args.spec, sets=parse_sets(args.set),
-                     model_path=args.model)
+    try:
+        horizon = parse_horizon(args.horizon)
+    except SciltlError as e:
+        raise UsageError(str(e)) from None
+    check_output(args.policy, "--policy")
+    c, labeling = compile_spec(args)
     model = c.program.model
-    r = solve(model, lower(c.abstraction), c.dfa, horizon, precision=args.precision,
-              max_nodes=args.max_nodes)
+    per = estimate_bytes_per_node(model)
+    if args.max_nodes * per > args.max_memory:
+        # Said before the work: the cap will stop the solver if the product is that large.
+        print(f"sciltlc: note: up to --max-nodes {args.max_nodes:,} nodes may need about "
+              f"{args.max_nodes * per / 2**30:.1f} GiB (~{per:,} bytes each for this model); "
+              f"the solver stops at --max-memory {args.max_memory / 2**30:.1f} GiB",
+              file=sys.stderr)
+    r = solve(model, labeling, c.dfa, horizon, precision=args.precision,
+              max_nodes=args.max_nodes, max_memory=args.max_memory)
     if args.policy:
         r.policy.write_json(args.policy, args.policy_depth)
     if args.dot:
@@ -69,29 +91,33 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``solve`` to the ``sciltlc`` subcommands."""
-    p = sub.add_parser("solve", help="the exact optimal probability of a spec within a horizon "
-                                     "(expectimax over product beliefs)",
+    p = add_subcommand(sub, "solve",
+                       help="the exact optimal probability of a spec within a horizon "
+                            "(expectimax over product beliefs)",
                        description="Compute V*_D(b0), the largest probability of satisfying the "
                                    "spec with at most D actions, by expectimax over the "
                                    "reachable product beliefs (docs/solver.md).")
     add_common(p)
-    p.add_argument("--spec", help="which spec (default: the first)")
+    add_compile(p)
     p.add_argument("--horizon", required=True, metavar="D",
                    help="the most actions allowed, or `inf` (value iteration; only where the "
                         "reachable product beliefs are finite, e.g. fully observable models)")
-    p.add_argument("--precision", type=float, default=1e-10,
+    p.add_argument("--precision", type=positive_float, default=1e-10,
                    help="--horizon inf: stop value iteration when no value moves by more than "
                         "this in a sweep (default 1e-10)")
-    p.add_argument("--max-nodes", type=int, default=1_000_000, metavar="N",
+    p.add_argument("--max-nodes", type=int_range(1, 10**9), default=1_000_000, metavar="N",
                    help="give up past N product nodes (default 1000000)")
+    p.add_argument("--max-memory", type=memory_size, default=DEFAULT_MAX_MEMORY, metavar="SIZE",
+                   help="give up when the solver has used this much memory, e.g. 512M, 8G "
+                        "(default 4G)")
     p.add_argument("--policy", metavar="FILE",
                    help="write the optimal policy as a JSON tree over action/observation "
                         "histories")
-    p.add_argument("--policy-depth", type=int, default=None, metavar="K",
+    p.add_argument("--policy-depth", type=int_range(0, 10**6), default=None, metavar="K",
                    help="levels of the --policy tree (default: the horizon; 20 for inf)")
     p.add_argument("--dot", action="store_true",
                    help="print the first levels of the policy as Graphviz DOT instead")
-    p.add_argument("--dot-depth", type=int, default=3, metavar="K",
+    p.add_argument("--dot-depth", type=int_range(0, 10**6), default=3, metavar="K",
                    help="levels drawn by --dot (default 3)")
     p.add_argument("--json", action="store_true", help="print the result as JSON")
     p.set_defaults(func=cmd_solve)

@@ -6,7 +6,8 @@ import signal
 import sys
 from pathlib import Path
 
-from sciltl.cli.common import Terminated, on_sigterm, usage
+from sciltl.cli.common import (Terminated, add_subcommand, int_range, on_sigterm, positive_int,
+                               scheduler_address, usage)
 from sciltl.experiments.distributed import parse_scheduler
 from sciltl.experiments.sweep import SweepResult, load_plan, plot_sweep, run_sweep, write_tables
 
@@ -64,13 +65,15 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``sweep``."""
-    p = sub.add_parser("sweep", help="run a grid of synth settings (YAML); table and plot")
+    p = add_subcommand(sub, "sweep", help="run a grid of synth settings (YAML); table and plot")
     p.add_argument("file", help="a sweep file (docs/scale.md)")
     p.add_argument("--out", metavar="DIR", help="where to write sweep.csv, sweep.json, "
                    "sweep.png (default: the file's `out:`, else NAME-out beside it)")
-    p.add_argument("--runs", type=int, default=None, help="episodes per point (overrides)")
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (overrides)")
-    p.add_argument("--scheduler", metavar="ADDRESS", help="a Dask cluster, or local:N "
-                   "(overrides)")
+    p.add_argument("--runs", type=positive_int, default=None,
+                   help="episodes per point (overrides)")
+    p.add_argument("--jobs", type=int_range(1, 1024), default=None,
+                   help="worker processes (overrides)")
+    p.add_argument("--scheduler", metavar="ADDRESS", type=scheduler_address,
+                   help="a Dask cluster, or local:N (overrides)")
     p.add_argument("--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=cmd_sweep)

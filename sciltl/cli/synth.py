@@ -8,8 +8,9 @@ import signal
 import sys
 import time
 
-from sciltl.cli.common import (Terminated, add_common, add_planner, compile_spec, on_sigterm,
-                               parse_sets, settings_of, usage)
+from sciltl.cli.common import (PLOT_FORMATS, Terminated, add_common, add_planner, add_subcommand,
+                               check_output, compile_spec, int_range, on_sigterm, parse_sets,
+                               positive_int, scheduler_address, settings_of, usage)
 from sciltl.compiler.frontend import CompiledSpec
 from sciltl.core.model import Model
 from sciltl.experiments.distributed import parse_scheduler
@@ -67,13 +68,13 @@ def run_settings(args: argparse.Namespace, c: CompiledSpec) -> dict:
 
 def cmd_synth(args: argparse.Namespace) -> int:
     """Closed-loop runs with statistics; ``--out``/``--resume`` keep them in a run folder."""
-    for name in ("runs", "horizon", "sims", "depth", "jobs"):
-        if getattr(args, name) < 1:
-            raise usage(f"--{name} must be at least 1")
     if args.out and args.resume:
         raise usage("give --out DIR (a new run) or --resume DIR (continue one), not both")
     if args.scheduler is not None:
         parse_scheduler(args.scheduler)         # a bad address fails before compiling
+    # Every output path is checked before the runs: a typo must not cost the experiment.
+    check_output(args.json, "--json")
+    check_output(args.plot, "--plot", PLOT_FORMATS)
     c, labeling = compile_spec(args)
     m = c.program.model
     cl = compile_labeling(labeling, m.n_states)
@@ -166,13 +167,15 @@ def _run_record(r: EpisodeResult, model: Model) -> dict:
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``synth``."""
-    p = sub.add_parser("synth", help="closed-loop runs of the MCTS controller; statistics")
+    p = add_subcommand(sub, "synth", help="closed-loop runs of the MCTS controller; statistics")
     add_common(p)
     add_planner(p)
-    p.add_argument("--runs", type=int, default=100, help="independent episodes")
-    p.add_argument("--horizon", type=int, default=100, help="the most steps per episode")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes (same results)")
-    p.add_argument("--scheduler", metavar="ADDRESS",
+    p.add_argument("--runs", type=positive_int, default=100, help="independent episodes")
+    p.add_argument("--horizon", type=positive_int, default=100,
+                   help="the most steps per episode")
+    p.add_argument("--jobs", type=int_range(1, 1024), default=1,
+                   help="worker processes (same results)")
+    p.add_argument("--scheduler", metavar="ADDRESS", type=scheduler_address,
                    help="run the episodes on a Dask cluster: a scheduler address "
                         "(tcp://host:8786) or local:N for N local worker processes on "
                         "127.0.0.1 (same results as --jobs 1)")

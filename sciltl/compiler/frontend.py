@@ -54,14 +54,29 @@ class CompiledSpec:
 
 
 def select_spec(program: CheckedProgram, name: Optional[str]) -> Spec:
-    if not program.specs:
+    """The spec ``name`` (the file's first when None); its own errors, if it has any, now."""
+    names = list(program.specs) + [n for n in program.spec_errors if n not in program.specs]
+    if not names:
         raise SciltlError(f"{program.file}: no spec to compile (declare `spec NAME := ...;`)")
     if name is None:
-        return next(iter(program.specs.values()))
+        name = _first_spec(program)
+    if name in program.spec_errors:
+        raise SciltlError(program.spec_errors[name])
     if name not in program.specs:
-        have = ", ".join(program.specs)
+        have = ", ".join(names)
         raise SciltlError(f"{program.file}: no spec `{name}` (the file has: {have})")
     return program.specs[name]
+
+
+def _first_spec(program: CheckedProgram) -> str:
+    """The first spec in the file's order, good or bad."""
+    def line(n: str) -> int:
+        if n in program.specs:
+            sp = program.specs[n].span
+            return sp.line if sp is not None else 0
+        errs = program.spec_errors[n]
+        return min((d.span.line for d in errs if d.span is not None), default=0)
+    return min(list(program.specs) + list(program.spec_errors), key=line)
 
 
 def compile_program(program: CheckedProgram, spec: Optional[str] = None, backend: str = "auto",
@@ -79,11 +94,13 @@ def compile_file(path: str | Path, spec: Optional[str] = None, sets: dict[str, s
                  backend: str = "auto", model_path: str | None = None,
                  timeout: float = 30.0) -> CompiledSpec:
     """Check a .sciltl file and compile one of its specs (the first by default) to a DFA."""
-    return compile_program(check_file(path, sets, model_path), spec, backend, timeout)
+    # Only the selected spec must be good: another spec's errors do not block this one.
+    return compile_program(check_file(path, sets, model_path, all_specs=False), spec, backend,
+                           timeout)
 
 
 def compile_text(text: str, spec: Optional[str] = None, file: str = "<input>",
                  sets: dict[str, str] | None = None, backend: str = "auto") -> CompiledSpec:
     """Like ``compile_file``, from a source text."""
-    return compile_program(check_text(text, file, sets), spec, backend)
+    return compile_program(check_text(text, file, sets, all_specs=False), spec, backend)
 

@@ -6,6 +6,7 @@ belief predicates that has passed the co-safe check. Independent errors are repo
 """
 from __future__ import annotations
 
+import difflib
 import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -19,11 +20,14 @@ from sciltl.compiler.check.model_build import build_model, probe_view, skeleton
 from sciltl.compiler.check.predicates import BConst, BeliefPred
 from sciltl.compiler.passes.cosafe import cosafe_violations
 from sciltl.compiler.passes.nnf import to_nnf
+from sciltl.compiler.passes.simplify import simplify
 from sciltl.compiler.syntax import ast as A
 from sciltl.compiler.syntax.parser import parse, parse_expr
 from sciltl.core import ltl
+from sciltl.core.ltl import to_text
 from sciltl.core.model import Model
-from sciltl.errors import Diagnostic, DiagnosticBag, SciltlError, SourceMap, Span, read_text
+from sciltl.errors import (CommandLineError, Diagnostic, DiagnosticBag, SciltlError, SourceMap,
+                           Span, ordered, read_text)
 from sciltl.formats import load_model
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -47,6 +51,10 @@ class CheckedProgram:
     specs: dict[str, Spec]
     pred_spans: dict[str, Optional[Span]] = field(default_factory=dict)
     pred_texts: dict[str, str] = field(default_factory=dict)   # each predicate's source text
+    # The errors of each spec that failed its check (checked with ``all_specs=False``): a bad
+    # spec blocks only the commands that use it.
+    spec_errors: dict[str, list[Diagnostic]] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)   # e.g. what a spec simplified to
 
 
 class _LazyConsts(Mapping):
@@ -123,7 +131,10 @@ def view_of(model: Model, symbols: dict[str, int]) -> ModelView:
 
 class Checker:
     def __init__(self, program: A.Program, sources: SourceMap, sets: dict[str, str] | None = None,
-                 model_path: str | None = None):
+                 model_path: str | None = None, all_specs: bool = True):
+        self.all_specs = all_specs
+        self.spec_errors: dict[str, list[Diagnostic]] = {}
+        self.notes: list[str] = []
         self.program = program
         self.sources = sources
         self.sets = sets or {}
@@ -202,27 +213,34 @@ class Checker:
         values = {k: _plain(v) for k, v in const_map.evaluated.items()}
         return CheckedProgram(self.program.file, self.sources, values, model, checked_preds,
                               checked_specs, {n: d.name_span for n, d in preds.items()},
-                              {n: self._text(d.body.span) for n, d in preds.items()})
+                              {n: self._text(d.body.span) for n, d in preds.items()},
+                              self.spec_errors, self.notes)
 
     def _const_scope(self, where: str) -> Scope:
         return Scope(self.consts, self.defs, self.symbols, where=where)
 
     def _overrides(self, consts: dict[str, A.ConstDecl]) -> dict[str, A.Expr]:
         out: dict[str, A.Expr] = {}
+        bad: list[Diagnostic] = []
         for name, text in self.sets.items():
             if name not in consts:
-                close = [c for c in consts if c.lower() == name.lower()]
+                close = [c for c in consts if c.lower() == name.lower()] or \
+                    difflib.get_close_matches(name, list(consts), n=1)
                 hint = f"; did you mean `{close[0]}`?" if close else ""
-                self.bag.error(f"--set {name}={text}: the file declares no constant `{name}`"
-                               f"{hint}")
+                have = f" (it declares {', '.join(consts)})" if consts and not close else ""
+                bad.append(Diagnostic(f"--set {name}={text}: the file declares no constant "
+                                      f"`{name}`{hint}{have}"))
                 continue
             src = f"<--set {name}>"
             self.sources.add(src, text)
             try:
                 out[name] = parse_expr(text, src)
             except SciltlError as e:
-                self.bag.error(f"--set {name}={text}: not an expression "
-                               f"({e.diagnostics[0].message})")
+                bad.append(Diagnostic(f"--set {name}={text}: not an expression "
+                                      f"({e.diagnostics[0].message})"))
+        if bad:
+            # The command line is wrong, not the file: a usage error (exit 2), said first.
+            raise CommandLineError(bad)
         return out
 
     # ---- the model -------------------------------------------------------------------------
@@ -328,28 +346,44 @@ class Checker:
 
     def _specs(self, decls: dict[str, A.SpecDecl], view: ModelView, preds) -> dict[str, Spec]:
         out: dict[str, Spec] = {}
-        leaf = str
         for name, d in decls.items():
-            try:
-                sc = self._belief_scope(view, preds, True, f"spec `{name}`")
-                v = self.ev.ev(d.body, sc)
-                if v.kind == "bool" and np.ndim(v.data) == 0:
-                    v = V("bpred", BConst(bool(v.data)))
-                if v.kind not in ("bpred", "ltl"):
-                    what = ("a condition on the hidden state (wrap it as `P(...) >= 1`)"
-                            if v.kind == "bool" else self.ev.kind_name(v))
-                    raise SciltlError(f"spec `{name}` must be a formula, not {what}",
-                                      d.body.span)
-                f = self.ev._formula(v, d.body)
-            except SciltlError as e:
-                self.bag.extend(e)
-                continue
-            bad = cosafe_violations(f, leaf)
-            for node, msg in bad:
-                self.bag.error(f"spec `{name}`: {msg}", node.span)
-            if not bad:
-                out[name] = Spec(name, f, to_nnf(f), d.name_span)
+            errors = DiagnosticBag()
+            out.update(self._spec(name, d, view, preds, errors))
+            if errors and not self.all_specs:
+                self.spec_errors[name] = ordered(errors.items)
+            else:
+                self.bag.items.extend(errors.items)
         return out
+
+    def _spec(self, name: str, d: A.SpecDecl, view: ModelView, preds, bag: DiagnosticBag
+              ) -> dict[str, Spec]:
+        """The checked spec ``name`` ({} with its errors in ``bag``)."""
+        try:
+            sc = self._belief_scope(view, preds, True, f"spec `{name}`")
+            v = self.ev.ev(d.body, sc)
+            if v.kind == "bool" and np.ndim(v.data) == 0:
+                v = V("bpred", BConst(bool(v.data)))
+            if v.kind not in ("bpred", "ltl"):
+                what = ("a condition on the hidden state (wrap it as `P(...) >= 1`)"
+                        if v.kind == "bool" else self.ev.kind_name(v))
+                raise SciltlError(f"spec `{name}` must be a formula, not {what}", d.body.span)
+            f = self.ev._formula(v, d.body)
+        except SciltlError as e:
+            bag.extend(e)
+            return {}
+        # Constants and repeats are simplified away first (`G true` is `true`), so that the
+        # co-safe check judges what the formula means, not how it was written.
+        simple = simplify(f)
+        if simple != f:
+            self.notes.append(f"spec `{name}` simplifies to `{to_text(simple, str)}`")
+        bad = cosafe_violations(simple, str)
+        for node, msg in bad:
+            extra = (f" (after simplifying to `{to_text(simple, str)}`)" if simple != f
+                     else "")
+            bag.error(f"spec `{name}`: {msg}{extra}", node.span)
+        if bad:
+            return {}
+        return {name: Spec(name, simple, to_nnf(simple), d.name_span)}
 
 
 def _plain(v: V) -> Any:
@@ -359,25 +393,26 @@ def _plain(v: V) -> Any:
 
 
 def check_text(text: str, file: str = "<input>", sets: dict[str, str] | None = None,
-               model_path: str | None = None) -> CheckedProgram:
-    """Parse and check a source text."""
+               model_path: str | None = None, all_specs: bool = True) -> CheckedProgram:
+    """Parse and check a source text. With ``all_specs=False`` a spec's own errors do not fail
+    the check: they are kept in ``spec_errors`` for the command that selects that spec."""
     if text.startswith("\ufeff"):
         text = text[1:]
     sources = SourceMap()
     sources.add(file, text)
     try:
         program = parse(text, file)
-        return Checker(program, sources, sets, model_path).run()
+        return Checker(program, sources, sets, model_path, all_specs).run()
     except SciltlError as e:
         e.sources = sources  # type: ignore[attr-defined]
         raise
 
 
 def check_file(path: str | Path, sets: dict[str, str] | None = None,
-               model_path: str | None = None) -> CheckedProgram:
-    """Read, parse and check a .sciltl file."""
+               model_path: str | None = None, all_specs: bool = True) -> CheckedProgram:
+    """Read, parse and check a .sciltl file (``all_specs`` as in ``check_text``)."""
     p = Path(path)
     if p.suffix.lower() in (".yaml", ".yml", ".pomdp"):
         raise SciltlError(f"{p} is a model file, not a .sciltl spec: write the predicates and "
                           f"specs in a .sciltl file and pass the model with --model {p}")
-    return check_text(read_text(p), str(path), sets, model_path)
+    return check_text(read_text(p), str(path), sets, model_path, all_specs)

@@ -31,7 +31,14 @@ alone: ``accepted``, ``violated`` (the trap), ``stuck`` (no action available) or
 """
 from __future__ import annotations
 
+import os
+import sys
 import time
+
+try:
+    import resource
+except ImportError:       # not on Windows; /proc is read first anyway
+    resource = None  # type: ignore[assignment]
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -54,6 +61,58 @@ __all__ = ["BEYOND_HORIZON", "BeliefGraph", "Policy", "SolveResult", "TIE_TOL", 
 
 DEFAULT_PRECISION = 1e-10
 DEFAULT_MAX_NODES = 1_000_000
+DEFAULT_MAX_MEMORY = 4 << 30     # bytes the solver may add to the process (``--max-memory``)
+
+
+def _rss() -> int:
+    """The process's resident memory in bytes (Linux ``/proc``; elsewhere its peak so far)."""
+    try:
+        with open("/proc/self/statm", "rb") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        if resource is None:      # neither /proc nor getrusage: no measure, no cap
+            return 0
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+        return int(peak) * (1 if sys.platform == "darwin" else 1024)
+
+
+def estimate_bytes_per_node(model: Model) -> int:
+    """A rough upper estimate of what one product node costs the solver: its belief (support
+    entries, the interned key, Python objects) and its edges (at most one per action and
+    observation, 32 bytes each with the choices)."""
+    support = max(1, int(np.count_nonzero(model.init)))
+    return 600 + 40 * support + 40 * model.n_actions * model.n_obs
+
+
+class MemoryGuard:
+    """Stops the solver with a ``SciltlError`` once it has grown the process by more than
+    ``limit`` bytes (checked every few thousand new nodes: reading the size is a system call)."""
+
+    EVERY = 4096
+
+    def __init__(self, limit: int | None) -> None:
+        self.limit = limit
+        self.base = _rss() if limit is not None else 0
+        self.count = 0
+
+    def tick(self) -> None:
+        """Count one new node; check the memory every ``EVERY`` nodes."""
+        if self.limit is None:
+            return
+        self.count += 1
+        if self.count % self.EVERY == 0:
+            self.check()
+
+    def check(self) -> None:
+        """Raise if the process has grown past the limit."""
+        if self.limit is None:
+            return
+        grown = _rss() - self.base
+        if grown > self.limit:
+            raise SciltlError(f"the exact solver stopped at {self.count:,} product nodes: it "
+                              f"used {grown / 2**20:,.0f} MiB, more than --max-memory "
+                              f"{self.limit / 2**20:,.0f} MiB; use a smaller --horizon or raise "
+                              f"--max-memory")
 ROUND_DIGITS = 12         # beliefs equal after rounding to 1e-12 are merged
 # Edge targets that are not nodes, before ``_finish`` turns them into the ``FIXED`` slots.
 _LEAF = {status: -1 - k for k, (status, _) in enumerate(FIXED)}
@@ -159,6 +218,7 @@ class _Expander:
         self.trap = int(dfa.trap)
         self.dist = dfa_distance(dfa).astype(np.int64)
         self.Q = dfa.n_states
+        self.memory = MemoryGuard(None)
 
     def expand(self, bids: np.ndarray, qs: np.ndarray, steps_left: int | None,
                index: dict[int, int], new_bid: list[int], new_q: list[int],
@@ -220,6 +280,7 @@ class _Expander:
                             t = len(new_bid)
                             if nodes_before + t >= max_nodes:
                                 raise SciltlError(what.format(n=max_nodes))
+                            self.memory.tick()
                             index[nkey] = t
                             new_bid.append(bid)
                             new_q.append(int(kq[e]))
@@ -318,11 +379,13 @@ def _trivial(model: Model, graph: BeliefGraph, dfa: DFA, bid: int, q0: int,
 
 def solve(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA, horizon: int | None,
           precision: float = DEFAULT_PRECISION, max_nodes: int = DEFAULT_MAX_NODES,
-          digits: int = ROUND_DIGITS, max_iterations: int = 10_000_000) -> SolveResult:
+          digits: int = ROUND_DIGITS, max_iterations: int = 10_000_000,
+          max_memory: int | None = None) -> SolveResult:
     """The optimal probability of satisfying the DFA's objective within ``horizon`` actions
     (``None``: unbounded), from the model's initial belief. See the module docstring.
 
-    Raises ``SciltlError`` when more than ``max_nodes`` product nodes would be needed."""
+    Raises ``SciltlError`` when more than ``max_nodes`` product nodes would be needed, or when
+    the solver grows the process by more than ``max_memory`` bytes (None: no cap)."""
     t0 = time.perf_counter()
     cl = labeling if isinstance(labeling, CompiledLabeling) \
         else compile_labeling(labeling, model.n_states)
@@ -331,6 +394,7 @@ def solve(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA, horizon
         raise SciltlError(f"the horizon must be at least 0 (got {horizon})")
     graph = BeliefGraph(model, cl, digits)
     ex = _Expander(graph, dfa)
+    ex.memory = MemoryGuard(max_memory)
     bid0, q0 = _root(model, graph, dfa)
     if ex.accepting[q0]:
         return _trivial(model, graph, dfa, bid0, q0, horizon, ACCEPTED, t0)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Install everything sciltl needs on Debian (MONA, Graphviz, a virtual environment with the
-# package and its test tools: pytest, hypothesis, ruff, mypy), then run the main job: the drone
-# case study on a small default.
+# package and its test tools: pytest, hypothesis, ruff, mypy, nbclient and a Jupyter kernel for
+# the tutorial; the plotting, cluster, language-server and docs extras), then run the main job:
+# the drone case study on a small default.
 #   bash scripts/setup.sh            # install + run the case study (20 runs)
 #   bash scripts/setup.sh --no-run   # install only
 set -euo pipefail
@@ -21,7 +22,7 @@ fi
 
 python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q '.[test,plot,cluster]'
+.venv/bin/python -m pip install -q '.[test,plot,cluster,lsp,docs]'
 # Storm is the outside oracle of the solver tests; without it they skip, saying so.
 .venv/bin/python -m pip install -q 'stormpy>=1.9' \
   || echo "setup: stormpy could not be installed; the Storm agreement tests will be skipped" >&2

@@ -27,6 +27,7 @@ LAYERS = {
     "sciltl.experiments": 4,
     "sciltl.verify": 4,
     "sciltl.testing": 4,
+    "sciltl.tools": 4,    # editor and docs tooling: the Pygments lexer, the language server
     "sciltl.api": 5,
     "sciltl.cli": 6,
     "sciltl": 7,          # the public face, sciltl/__init__.py
@@ -35,9 +36,11 @@ LAYERS = {
 # Libraries that may be imported inside a function: heavy to load (numba compiles, dask starts
 # threads, matplotlib reads fonts, networkx and ltlf2dfa take a few hundred ms for one use each),
 # optional extras a user may not have (stormpy, graphviz, pomdp_py, scipy), or not on every
-# platform (resource is Unix-only).
+# platform (resource is Unix-only). pygls and lsprotocol (the `lsp` extra) are loaded only by
+# `sciltlc lsp`, which says what to install when they are missing.
 LAZY_LIBRARIES = {"numba", "dask", "distributed", "stormpy", "matplotlib", "graphviz",
-                  "ltlf2dfa", "pomdp_py", "scipy", "networkx", "resource"}
+                  "ltlf2dfa", "pomdp_py", "scipy", "networkx", "resource", "pygls",
+                  "lsprotocol"}
 
 
 def _modname(path: Path) -> str:

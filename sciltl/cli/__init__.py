@@ -55,7 +55,10 @@ def _usage(sub: Optional[argparse.ArgumentParser], *messages: str) -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     ap = build_parser()
-    args = ap.parse_args(argv)
+    try:
+        args = ap.parse_args(argv)
+    except SystemExit as e:     # argparse's own usage errors (exit 2) and --help (exit 0)
+        return int(e.code or 0) if not isinstance(e.code, str) else 2
     if not getattr(args, "func", None):
         ap.print_help(sys.stderr)
         return 2

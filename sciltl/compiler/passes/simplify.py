@@ -33,6 +33,16 @@ def _const(f: Formula) -> bool | None:
     return None
 
 
+def _chain(f: Formula, op: type) -> list[Formula]:
+    """The operands of a left-nested chain of ``op`` (``(a & b) & c`` gives a, b, c)."""
+    out: list[Formula] = []
+    while isinstance(f, op):
+        out.append(f.right)      # type: ignore[attr-defined]
+        f = f.left               # type: ignore[attr-defined]
+    out.append(f)
+    return out[::-1]
+
+
 def simplify(f: Formula) -> Formula:
     """``f`` with constants folded and repeats removed (see the module docstring); ``f`` itself
     when nothing applies."""
@@ -58,8 +68,18 @@ def simplify(f: Formula) -> Formula:
             for x, vx, y in ((a, vals[0], b), (b, vals[1], a)):
                 if vx is not None:
                     return y if vx == unit else c(not unit, g)
-            if a == b:
-                return a
+            # Idempotence over the whole chain (`F a & a & a` is `(F a & a) & a`): repeats
+            # dropped, the first of each kept, in order.
+            parts: list[Formula] = []
+            for k in (a, b):
+                for x in (_chain(k, type(g))):
+                    if x not in parts:
+                        parts.append(x)
+            if len(parts) < len(_chain(a, type(g))) + len(_chain(b, type(g))):
+                out = parts[0]
+                for x in parts[1:]:
+                    out = type(g)(out, x, span=g.span)
+                return out
         elif isinstance(g, Implies):
             a, b = kids
             if vals[0] is not None:

@@ -1,0 +1,116 @@
+"""The command line (issue 12): one meaning per option, usage errors (exit 2) for values that make
+no sense, found before any work, defaults in --help, and a bad spec that blocks only its users."""
+from __future__ import annotations
+
+import pytest
+
+from sciltl.cli import build_parser, main
+
+from conftest import EXAMPLES
+
+TIGER = str(EXAMPLES / "tiger.sciltl")
+
+
+@pytest.mark.parametrize("argv", [
+    ["synth", TIGER, "--seed", "-1"],
+    ["synth", TIGER, "--depth", str(10**20)],
+    ["synth", TIGER, "--scheduler", "garbage"],
+    ["synth", TIGER, "--time-budget", "nan"],
+    ["synth", TIGER, "--time-budget", "0"],
+    ["synth", TIGER, "--c", "-1"],
+    ["synth", TIGER, "--runs", "0"],
+    ["run", TIGER, "--sims", "0"],
+    ["solve", TIGER, "--horizon", "3", "--max-nodes", "0"],
+    ["solve", TIGER, "--horizon", "soon"],
+    ["solve", TIGER, "--horizon", "3", "--max-memory", "lots"],
+    ["dfa", TIGER, "--timeout", "-5"],
+    ["check", TIGER, "--eps", "2"],
+    ["check", TIGER, "--set", "NN=7"],
+])
+def test_nonsense_values_are_usage_errors(argv, capsys):
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("usage: sciltlc " + argv[0]), err     # the subcommand's usage
+    assert "error:" in err and "Traceback" not in err
+
+
+@pytest.mark.parametrize("command", ["check", "dfa", "solve", "synth", "run"])
+def test_the_compile_options_are_on_every_command(command):
+    ap = build_parser()
+    sub = next(a for a in ap._actions if a.dest == "command").choices[command]
+    opts = {o for a in sub._actions for o in a.option_strings}
+    assert {"--eps", "--backend", "--timeout"} <= opts
+
+
+@pytest.mark.parametrize("command", ["check", "dfa", "solve", "synth", "run", "sweep"])
+def test_every_default_is_shown_in_help(command):
+    ap = build_parser()
+    sub = next(a for a in ap._actions if a.dest == "command").choices[command]
+    text = sub.format_help()
+    for a in sub._actions:
+        if a.default in (None, False) or not a.option_strings or a.dest in ("help",):
+            continue
+        assert "default" in (sub._get_formatter()._get_help_string(a) or ""), (command, a.dest)
+    assert "(default: 0)" in text or command not in ("synth", "run")   # --seed 0 is shown
+
+
+@pytest.mark.parametrize("argv", [
+    ["dfa", TIGER, "--svg", "/nonexistent/x.svg"],
+    ["model", "export", TIGER, "-o", "/nonexistent/x.yaml"],
+    ["solve", TIGER, "--horizon", "2", "--policy", "/nonexistent/p.json"],
+    ["synth", TIGER, "--runs", "1", "--plot", "out.txt"],
+    ["synth", TIGER, "--runs", "1", "--json", "/nonexistent/r.json"],
+])
+def test_output_paths_are_checked_before_the_work(argv, capsys, monkeypatch):
+    import sciltl.compiler.frontend as fe
+    # Nothing may be compiled, let alone run, before the output path is refused.
+    monkeypatch.setattr(fe, "compile_program", lambda *a, **k: pytest.fail("compiled"))
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and ("no such directory" in err or "must end with" in err)
+
+
+BAD_SPEC = """pomdp m { var x : 0..3 = 0; action up { x' = min(x + 1, 3); }
+  observations o; observe { otherwise => o; } }
+pred a := P(x == 3) >= 1;
+spec good := F a;
+spec bad := F a & G a;
+"""
+
+
+def test_a_bad_spec_blocks_only_the_commands_that_use_it(tmp_path, capsys):
+    f = tmp_path / "s.sciltl"
+    f.write_text(BAD_SPEC)
+    assert main(["check", str(f)]) == 1                          # check checks every spec
+    assert "spec `bad`" in capsys.readouterr().err
+    assert main(["model", "export", str(f)]) == 0                # uses no spec
+    assert main(["dfa", str(f), "--spec", "good"]) == 0
+    capsys.readouterr()
+    assert main(["dfa", str(f), "--spec", "bad"]) == 1
+    assert "spec `bad`" in capsys.readouterr().err
+    assert main(["solve", str(f), "--spec", "good", "--horizon", "3"]) == 0
+
+
+@pytest.mark.parametrize("spec, shown", [("G true", "true"), ("F a & G true", "F a"),
+                                         ("!F false", "true"), ("F F a & a & a", "F a & a")])
+def test_specs_are_simplified_before_the_cosafe_check(spec, shown, tmp_path, capsys):
+    f = tmp_path / "s.sciltl"
+    f.write_text(BAD_SPEC.replace("F a & G a", spec))
+    assert main(["check", str(f)]) == 0
+    out, err = capsys.readouterr()
+    assert f"spec `bad` simplifies to `{shown}`" in err
+    assert f"bad: co-safe; NNF: {shown};" in out
+
+
+def test_check_warns_when_the_initial_belief_decides_a_spec(tmp_path, capsys):
+    f = tmp_path / "s.sciltl"
+    f.write_text(BAD_SPEC.replace("F a & G a", "F P(x == 0) >= 1"))
+    assert main(["check", str(f)]) == 0
+    err = capsys.readouterr().err
+    assert "warning: spec `bad` is already satisfied by the initial belief" in err
+    assert "spec `good`" not in err
+
+
+def test_solve_says_when_its_memory_estimate_is_past_the_cap(capsys):
+    assert main(["solve", TIGER, "--horizon", "3", "--max-memory", "1M"]) in (0, 1)
+    assert "the solver stops at --max-memory" in capsys.readouterr().err

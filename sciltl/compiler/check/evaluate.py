@@ -122,7 +122,8 @@ class Evaluator:
         return {"int": "an integer", "real": "a real number", "bool": "a boolean",
                 "sym": "an enumeration value", "obs": "an observation", "tuple": "a tuple",
                 "state": "a state", "lin": "a linear belief term", "bpred": "a belief predicate",
-                "ltl": "a temporal formula"}[v.kind]
+                "ltl": "a temporal formula",
+                "cond": "a conditional probability P(... given ...)"}[v.kind]
 
     def expect(self, v: V, kinds: tuple[str, ...], node: A.Node, what: str) -> V:
         if v.kind not in kinds:
@@ -308,6 +309,8 @@ class Evaluator:
         return out
 
     def _cmp(self, op: str, a: V, b: V, na: A.Expr, nb: A.Expr, e: A.Compare, sc: Scope) -> V:
+        if a.kind == "cond" or b.kind == "cond":
+            return self._conditional(op, a, b, na, nb, e)
         if a.kind == "lin" or b.kind == "lin":
             return self._atom(op, a, b, na, nb, e, sc)
         if a.kind in ("int", "real") and b.kind in ("int", "real"):
@@ -577,14 +580,55 @@ class Evaluator:
 
     def _ProbOf(self, e: A.ProbOf, sc: Scope) -> V:
         m = self._need_belief(e, sc, "`P(...)`")
-        c = self.ev(e.cond, replace(sc, vars=m.var_values, where="a state condition",
-                                    temporal=False, preds=None))
-        if c.kind in ("bpred", "lin", "ltl"):
-            raise self.err("the condition of `P(...)` is a condition on the state, not on the "
-                           "belief", e.cond)
-        self.expect(c, ("bool",), e.cond, "the condition of `P(...)`")
-        mask = np.broadcast_to(np.asarray(c.data, dtype=bool), (m.n_states,))
-        return V("lin", LinForm(mask.astype(np.float64)))
+        cond = e.cond
+        if isinstance(cond, A.Binary) and cond.op == "|" and cond.left.span and cond.right.span:
+            between = self.text(Span(cond.left.span.file, cond.left.span.end_line,
+                                     cond.left.span.end_col, cond.right.span.line,
+                                     cond.right.span.col))
+            if "|" in between:
+                # A probabilist reads `P(A | B)` as a conditional; it would silently be P(A or B).
+                raise self.err("`P(A | B)` is ambiguous: write `P(A or B)` for the probability "
+                               "of either, or `P(A given B) ⋈ c` for the conditional "
+                               "probability of A given B", cond)
+        mask = self._state_mask(cond, sc, m, "the condition of `P(...)`")
+        if e.given is None:
+            return V("lin", LinForm(mask.astype(np.float64)))
+        given = self._state_mask(e.given, sc, m, "the condition after `given`")
+        return V("cond", (np.logical_and(mask, given).astype(np.float64),
+                          given.astype(np.float64)))
+
+    def _state_mask(self, cond: A.Expr, sc: Scope, m: ModelView, what: str) -> np.ndarray:
+        """The states meeting a state condition, as a boolean vector."""
+        c = self.ev(cond, replace(sc, vars=m.var_values, where="a state condition",
+                                  temporal=False, preds=None))
+        if c.kind in ("bpred", "lin", "ltl", "cond"):
+            raise self.err(f"{what} is a condition on the state, not on the belief", cond)
+        self.expect(c, ("bool",), cond, what)
+        return np.broadcast_to(np.asarray(c.data, dtype=bool), (m.n_states,))
+
+    def _conditional(self, op: str, a: V, b: V, na: A.Expr, nb: A.Expr, e: A.Compare) -> V:
+        """``P(A given B) ⋈ c`` as the linear atom ``P(A and B) - c·P(B) ⋈ 0`` (SEMANTICS §4).
+
+        Multiplying by ``P(B)`` keeps the atom linear; where ``P(B) = 0`` both sides are 0, so
+        the non-strict comparisons hold there and the strict ones do not."""
+        if op in ("==", "!="):
+            raise self.err(f"`{op}` is not an atom: compare a conditional probability with one "
+                           f"of > >= < <=", e)
+        flip = {">": "<", ">=": "<=", "<": ">", "<=": ">="}
+        if a.kind == "cond":
+            cond, c, cnode = a, b, nb
+        else:
+            cond, c, cnode, op = b, a, na, flip[op]
+        if c.kind not in ("int", "real") or np.ndim(c.data) != 0:
+            raise self.err("a conditional probability P(... given ...) can only be compared "
+                           "with a constant", cnode)
+        both, given = cond.data
+        p = both - float(c.data) * given
+        idx = np.flatnonzero(p)
+        if not idx.size:
+            return V("bpred", BConst(bool(holds(op, 0.0, 0.0))))
+        return V("bpred", LinAtom(tuple(int(i) for i in idx), tuple(float(x) for x in p[idx]),
+                                  op, 0.0))
 
     def _ExpectOf(self, e: A.ExpectOf, sc: Scope) -> V:
         m = self._need_belief(e, sc, "`E[...]`")

@@ -1,0 +1,80 @@
+"""Constructs users wanted to write (issue 12): bounded G/U/X, conditional probabilities, quoted
+names, did(action), action families, abs/min/max over belief terms, parametrised predicates,
+model arithmetic, init weights, integer observations."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from sciltl.compiler.frontend import compile_text
+from sciltl.compiler.check.predicates import LinAtom
+from sciltl.errors import SciltlError
+
+COUNTER = """pomdp m { var x : 0..3 = 0; action up { x' = min(x + 1, 3); }
+  observations o; observe { otherwise => o; } }
+pred a := P(x <= 1) >= 1;
+pred b := P(x == 2) >= 1;
+pred top := P(x == 3) >= 1;
+"""
+# The word the counter produces: x = 0, 1, 2, 3, 3, ...: a, a, b, top, top, ...
+WORD = [{"a"}, {"a"}, {"b"}, {"top"}, {"top"}]
+
+
+@pytest.mark.parametrize("backend", ["native", "mona"])
+@pytest.mark.parametrize("spec, accepted", [
+    ("G[<=1] a", True), ("G[<=2] a", False),
+    ("X[2] b", True), ("X[1] b", False), ("X[0] a", True),
+    ("a U[<=2] b", True), ("a U[<=1] b", False),
+    ("F[<=3] top", True), ("F[<=2] top", False),
+])
+def test_bounded_operators(spec, accepted, backend):
+    c = compile_text(COUNTER + f"spec s := {spec};", backend=backend)
+    props = set(c.dfa.props)
+    word = [x & props for x in WORD]
+    assert c.accepts(word) is accepted
+
+
+def test_bounds_are_refused_past_the_limit():
+    with pytest.raises(SciltlError, match=r"the bound 10001 of `G\[<=k\]` is too large"):
+        compile_text(COUNTER + "spec s := G[<=10001] a;")
+    with pytest.raises(SciltlError, match=r"the bound of `U\[<=k\]` must be >= 0"):
+        compile_text(COUNTER + "spec s := a U[<=-1] b;")
+
+
+HIDDEN = """pomdp m { var h : 0..3; action go { } observations o; observe { otherwise => o; } }
+"""
+
+
+def test_conditional_probability_is_a_linear_atom():
+    c = compile_text(HIDDEN + "pred q := P(h == 1 given h <= 1) > 0.4;\nspec s := F q;")
+    # P(h==1 and h<=1) - 0.4 P(h<=1) > 0:  0.6 b[1] - 0.4 b[0] > 0
+    assert c.program.preds["q"].tree == LinAtom((0, 1), (-0.4, 0.6), ">", 0.0)
+    c = compile_text(HIDDEN + "pred q := 0.6 > P(h == 1 given h <= 1);\nspec s := F q;")
+    assert c.program.preds["q"].tree == LinAtom((0, 1), (-0.6, 0.4), "<", 0.0)
+
+
+def test_conditional_probability_where_the_condition_has_mass_zero():
+    from sciltl.compiler.labeling import lower
+    from sciltl.runtime.belief import SparseBelief
+    from sciltl.runtime.labeling_eval import compile_labeling, letter
+    c = compile_text(HIDDEN + "pred ge := P(h == 1 given h <= 1) >= 0.5;\n"
+                              "pred gt := P(h == 1 given h <= 1) > 0.5;\n"
+                              "spec s := F (ge & X gt);")
+    cl = compile_labeling(lower(c.abstraction), 4)
+    b = SparseBelief(np.array([3]), np.array([1.0]))     # P(h <= 1) = 0
+    bits = letter(cl, b)
+    # 0 >= 0 holds and 0 > 0 does not: the documented reading of P(B) = 0.
+    assert [(bits >> i) & 1 for i in range(2)] == [1, 0]
+
+
+def test_p_of_a_bar_b_is_refused_with_both_spellings():
+    with pytest.raises(SciltlError) as info:
+        compile_text(HIDDEN + "pred q := P(h == 1 | h == 2) > 0.1;\nspec s := F q;")
+    msg = info.value.diagnostics[0].message
+    assert "`P(A or B)`" in msg and "`P(A given B) ⋈ c`" in msg
+    compile_text(HIDDEN + "pred q := P(h == 1 or h == 2) > 0.1;\nspec s := F q;")
+
+
+def test_conditional_probability_only_against_a_constant():
+    with pytest.raises(SciltlError, match="not a conditional probability"):
+        compile_text(HIDDEN + "pred q := P(h == 1 given h <= 1) + 1 > 0.1;\nspec s := F q;")

@@ -20,7 +20,11 @@ from sciltl.core import ltl
 from sciltl.core.labels import holds
 from sciltl.errors import Diagnostic, SciltlError, Span
 
-MAX_EXPANSION = 200_000   # atoms a quantifier may expand to before we refuse
+# Cases one top-level expression may expand to: def calls and quantifier cases, counted
+# together as they are expanded, so doubling defs (2**40 calls from 1.3 KB) and nested
+# quantifiers (the product of their ranges) stop at the limit instead of running for ever.
+# A case costs 25-125 us (an atom over the belief), so the limit keeps the worst under ~6 s.
+MAX_EXPANSION = 50_000
 MAX_CALL_DEPTH = 64
 MAX_BOUND = 10_000        # the largest k of F[<=k], G[<=k], U[<=k] and X[k]
 BUILTINS = ("min", "max", "abs", "div")
@@ -98,6 +102,15 @@ class Evaluator:
 
     def __init__(self, text: Callable[[Span | None], str] = lambda s: "?"):
         self.text = text
+        self._level = 0      # ev() calls in progress: 0 between top-level evaluations
+        self._steps = 0      # cases expanded by the current top-level evaluation
+
+    def charge(self, n: int, node: A.Node) -> None:
+        """Count ``n`` more expanded cases of the current expression; refuse past the limit."""
+        self._steps += n
+        if self._steps > MAX_EXPANSION:
+            raise self.err(f"this expression expands to more than {MAX_EXPANSION:,} cases (def "
+                           f"calls and quantifier cases, counted together: MAX_EXPANSION)", node)
 
     # ---- helpers ------------------------------------------------------------------------
     @staticmethod
@@ -149,7 +162,20 @@ class Evaluator:
         meth = getattr(self, "_" + type(e).__name__, None) if isinstance(e, A.Expr) else None
         if meth is None:
             raise TypeError(f"no evaluation for {type(e).__name__} nodes")
-        return meth(e, sc)
+        if self._level == 0:
+            self._steps = 0
+        self._level += 1
+        try:
+            return meth(e, sc)
+        except RecursionError:
+            # The parser bounds the nesting of one expression; defs calling defs multiply it.
+            # Only the outermost call reports, where the stack has room for the error.
+            if self._level > 1:
+                raise
+            raise self.err("this expression is nested too deeply to evaluate (defs inside "
+                           "defs inside deep formulas); flatten it", e) from None
+        finally:
+            self._level -= 1
 
     def const_value(self, e: A.Expr, sc: Scope, what: str) -> V:
         """Evaluate an expression that must not depend on the state."""
@@ -545,6 +571,7 @@ class Evaluator:
             raise self.err(f"`{d.name}` calls itself ({chain}): defs cannot be recursive", e)
         if sc.depth >= MAX_CALL_DEPTH:
             raise self.err(f"defs are nested more than {MAX_CALL_DEPTH} calls deep here", e)
+        self.charge(1, e)
         bound = {p: self.ev(x, sc) for p, x in zip(d.params, e.args)}
         inner = replace(sc, locals=bound, depth=sc.depth + 1, calls=sc.calls + (d.name,))
         return self.ev(d.body, inner)
@@ -644,6 +671,7 @@ class Evaluator:
         values = self._quant_values(e, sc)
         parts: list[V] = []
         for val in values:
+            self.charge(1, e)
             inner = replace(sc, locals={**sc.locals, e.var: val})
             if e.where is not None:
                 w = self.ev(e.where, inner)
@@ -705,6 +733,7 @@ class Evaluator:
             raise self.err(f"this quantifier would expand to {idx.size} atoms (at most "
                            f"{MAX_EXPANSION}); only `b[{e.var}] ⋈ c` bodies are compiled "
                            f"without expansion", e)
+        self.charge(int(idx.size), e)
         parts = [self.ev(e.body, replace(sc, locals={**sc.locals, e.var: V("state", int(s))}))
                  for s in idx]
         return self._fold(e, parts)

@@ -15,9 +15,11 @@ import numpy as np
 from sciltl.compiler.syntax import ast as A
 from sciltl.errors import Diagnostic, DiagnosticBag, SciltlError, Span
 from sciltl.compiler.check.evaluate import Evaluator, ModelView, Scope, V
+from sciltl.core.limits import MAX_STATES, size_problem
 from sciltl.core.model import ROW_TOL, Model
 
-MAX_STATES = 1 << 22
+# A `reachable` model numbers its states in the product of the domains with int64s.
+MAX_PRODUCT = 1 << 62
 
 
 @dataclass
@@ -168,6 +170,10 @@ def skeleton(decl: A.PomdpDecl, ev: Evaluator, sc: Scope, symbols: dict[str, int
     if sk.vars and sk.n_states > MAX_STATES and not decl.reachable:
         bag.error(f"model `{decl.name}` has {sk.n_states} states, more than the limit of "
                   f"{MAX_STATES}", decl.name_span)
+    if sk.vars and sk.n_states > MAX_PRODUCT:
+        bag.error(f"the variables of model `{decl.name}` span {sk.n_states:.3g} combinations, "
+                  f"more than the limit of 2**62 (MAX_PRODUCT) even for a `reachable` model",
+                  decl.name_span)
     return sk
 
 
@@ -178,6 +184,9 @@ def _domain(d: A.Node, info: VarInfo, ev: Evaluator, sc: Scope, new_symbol) -> N
         lo_i, hi_i = int(lo.data), int(hi.data)
         if hi_i < lo_i:
             raise ev.err(f"empty range {lo_i}..{hi_i} for `{info.name}`", d)
+        if hi_i - lo_i + 1 > MAX_STATES:   # before its values are listed: 0..10**10 is 80 GB
+            raise ev.err(f"`{info.name}` ranges over {hi_i - lo_i + 1:,} values, more than the "
+                         f"limit of {MAX_STATES:,} states (MAX_STATES)", d)
         info.kind, info.lo, info.size = "range", lo_i, hi_i - lo_i + 1
         info.labels = tuple(range(lo_i, hi_i + 1))
         return
@@ -613,6 +622,10 @@ def build_model(sk: ModelSkeleton, ev: Evaluator, sc: Scope) -> Model:
     bag.raise_if_any()
     states = _reachable(sk, ev, sc, bag) if sk.decl.reachable else None
     bag.raise_if_any()
+    n = sk.n_states if states is None else int(states.size)
+    too_big = size_problem(n, len(sk.actions), len(sk.observations))
+    if too_big is not None:     # before the (A, S, Z) observation array
+        raise SciltlError(f"model `{sk.name}` has {too_big}", sk.decl.name_span)
     space = StateSpace(sk, states)
     b = _Builder(sk, space, ev, sc, bag, probe=False)
     model = _run(b, sk, bag)
@@ -702,17 +715,20 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
             ps = np.concatenate([np.where(live, p, 0.0) for p, _ in outcomes])
             keep = ps > 0
             rows, cols, ps = rows[keep], cols[keep], ps[keep]
-            key = rows * sk.n_states + cols
+            ncol = sk.n_states
+            if not b.probe and S != sk.n_states:   # reachable states only: renumber
+                # First, so the key below is rows * S + local (< 2**44): with the product's
+                # numbers, rows * n_states overflowed int64 past 2**41 combinations.
+                local = np.searchsorted(b.space.states, cols)
+                if np.any(local >= S) or np.any(b.space.states[np.minimum(local, S - 1)] != cols):
+                    raise AssertionError("a successor outside the reachable states")
+                cols, ncol = local, S
+            key = rows * ncol + cols
             uniq, inv = np.unique(key, return_inverse=True)
             probs = np.bincount(inv, weights=ps)
-            r = uniq // sk.n_states
+            r = uniq // ncol
             indptr[ai, 1:] = np.cumsum(np.bincount(r, minlength=S))
-            nxt = uniq % sk.n_states
-            if not b.probe and S != sk.n_states:   # reachable states only: renumber
-                local = np.searchsorted(b.space.states, nxt)
-                if np.any(local >= S) or np.any(b.space.states[np.minimum(local, S - 1)] != nxt):
-                    raise AssertionError("a successor outside the reachable states")
-                nxt = local
+            nxt = uniq % ncol
             T_idx.append(nxt.astype(np.int32))
             T_p.append(probs)
             if not b.probe:

@@ -78,3 +78,59 @@ def test_p_of_a_bar_b_is_refused_with_both_spellings():
 def test_conditional_probability_only_against_a_constant():
     with pytest.raises(SciltlError, match="not a conditional probability"):
         compile_text(HIDDEN + "pred q := P(h == 1 given h <= 1) + 1 > 0.1;\nspec s := F q;")
+
+
+ROCK = """pomdp r {
+  var rock : {good, bad};
+  action sense { }
+  action sample { }
+  observations g, bd, none;
+  observe after sense { when rock == good => {0.8: g, 0.2: bd}; otherwise => {0.8: bd, 0.2: g}; }
+  observe after sample { otherwise => none; }
+}
+pred good := P(rock == good) >= 0.8;
+spec careful := !did(sample) U (good & X did(sample));
+"""
+
+
+def test_did_is_its_own_proposition_and_the_solver_reads_it():
+    from sciltl.compiler.labeling import lower
+    from sciltl.runtime.exact.solve import solve
+    c = compile_text(ROCK)
+    assert set(c.dfa.props) == {"did(sample)", "good"}
+    lab = lower(c.abstraction)
+    assert lab.did == {c.dfa.props.index("did(sample)"): (1,)}
+    # By hand: sense (0.5: g, then P(good) = 0.8: sample) + (0.5: bd, 0.32: g, 0.5: g, sample).
+    r = solve(c.program.model, lab, c.dfa, 4)
+    assert r.value == pytest.approx(0.5 + 0.5 * 0.32 * 0.5)
+    assert r.best_action_names == ["sense"]
+
+
+def test_did_in_the_product_step():
+    from sciltl.compiler.labeling import lower
+    from sciltl.runtime.labeling_eval import compile_labeling
+    from sciltl.runtime.product import ACCEPTED, VIOLATED, initial_state, step
+    c = compile_text(ROCK)
+    m = c.program.model
+    cl = compile_labeling(lower(c.abstraction), m.n_states)
+    x = initial_state(m, cl, c.dfa)
+    assert step(m, cl, c.dfa, x, "sample", "none").status == VIOLATED   # sampled too early
+    x = step(m, cl, c.dfa, x, "sense", "g")                              # P(good) = 0.8
+    assert step(m, cl, c.dfa, x, "sample", "none").status == ACCEPTED
+
+
+def test_did_errors():
+    with pytest.raises(SciltlError, match=r"no action `smaple`; did you mean `sample`"):
+        compile_text(ROCK.replace("X did(sample)", "X did(smaple)"))
+    with pytest.raises(SciltlError, match=r"can only be used in a spec, not in predicate"):
+        compile_text(ROCK + "pred p := did(sample);")
+
+
+def test_mcts_commands_refuse_did_and_name_solve(tmp_path, capsys):
+    from sciltl.cli import main
+    f = tmp_path / "rock.sciltl"
+    f.write_text(ROCK)
+    assert main(["synth", str(f), "--runs", "1", "--sims", "10"]) == 1
+    assert "sciltlc solve" in capsys.readouterr().err
+    assert main(["solve", str(f), "--horizon", "4"]) == 0
+    assert "value: 0.58" in capsys.readouterr().out

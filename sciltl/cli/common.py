@@ -17,6 +17,7 @@ from typing import Callable, Sequence
 from sciltl.compiler.frontend import CompiledSpec, compile_file
 from sciltl.compiler.labeling import lower
 from sciltl.core.labels import Labeling
+from sciltl.errors import SciltlError
 from sciltl.runtime.limits import MCTSSettings
 
 
@@ -170,6 +171,17 @@ def compile_spec(args: argparse.Namespace) -> tuple[CompiledSpec, Labeling]:
     c = compile_file(args.file, args.spec, parse_sets(args.set), args.backend, args.model,
                      timeout=args.timeout)
     return c, lower(c.abstraction, eps=args.eps)
+
+
+def planner_spec(args: argparse.Namespace) -> tuple[CompiledSpec, Labeling]:
+    """``compile_spec`` for the MCTS commands, which label beliefs only: a spec with
+    ``did(...)`` is refused with the command that handles it (``solve``)."""
+    c, labeling = compile_spec(args)
+    if labeling.has_did:
+        raise SciltlError(f"spec `{c.name}` uses did(...): the MCTS planner (synth, run) labels "
+                          f"beliefs only and does not track the action in the letter yet; "
+                          f"`sciltlc solve` computes its exact value", c.spec.span)
+    return c, labeling
 
 
 def settings_of(args: argparse.Namespace) -> MCTSSettings:

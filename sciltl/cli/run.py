@@ -4,7 +4,8 @@ from __future__ import annotations
 import argparse
 import sys
 
-from sciltl.cli.common import add_common, add_planner, add_subcommand, compile_spec, positive_int
+from sciltl.cli.common import (add_common, add_planner, add_subcommand, planner_spec,
+                               positive_int)
 from sciltl.errors import SciltlError
 from sciltl.runtime.controller import Controller
 from sciltl.runtime.product import ACCEPTED, TIMEOUT, VIOLATED
@@ -16,7 +17,7 @@ _ENDINGS = {ACCEPTED: "the spec is satisfied", VIOLATED: "the spec can no longer
 
 def cmd_run(args: argparse.Namespace) -> int:
     """Online control: print an action, read the observation, repeat until done."""
-    c, labeling = compile_spec(args)
+    c, labeling = planner_spec(args)
     m = c.program.model
     ctl = Controller(m, labeling, c.dfa, sims=args.sims, depth=args.depth, c=args.c,
                      rollout=args.rollout, reuse=args.reuse, seed=args.seed,

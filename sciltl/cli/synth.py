@@ -9,7 +9,7 @@ import sys
 import time
 
 from sciltl.cli.common import (PLOT_FORMATS, Terminated, add_common, add_planner, add_subcommand,
-                               check_output, compile_spec, int_range, on_sigterm, parse_sets,
+                               check_output, planner_spec, int_range, on_sigterm, parse_sets,
                                positive_int, scheduler_address, settings_of, usage)
 from sciltl.compiler.frontend import CompiledSpec
 from sciltl.core.model import Model
@@ -75,7 +75,7 @@ def cmd_synth(args: argparse.Namespace) -> int:
     # Every output path is checked before the runs: a typo must not cost the experiment.
     check_output(args.json, "--json")
     check_output(args.plot, "--plot", PLOT_FORMATS)
-    c, labeling = compile_spec(args)
+    c, labeling = planner_spec(args)
     m = c.program.model
     cl = compile_labeling(labeling, m.n_states)
     settings = settings_of(args)

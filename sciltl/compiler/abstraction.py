@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass
 
 from sciltl.core import ltl
-from sciltl.compiler.check.predicates import BConst, BeliefPred, band, bor
+from sciltl.compiler.check.predicates import ActionPred, BConst, BeliefPred, band, bor
 
 # A name the user gave (a predicate, or a def's parameter standing for one) is kept as the
 # proposition's name. Both backends accept any string here: MONA sees p<i> (mona._name), the native
@@ -23,7 +23,7 @@ _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 class Abstraction:
     formula: ltl.Formula                      # over Prop/Const leaves
     props: tuple[str, ...]                    # in order of first appearance
-    preds: tuple[BeliefPred, ...]             # props[i] stands for preds[i]
+    preds: tuple[BeliefPred | ActionPred, ...]   # props[i] stands for preds[i]
 
     def legend(self) -> dict[str, str]:
         """Each proposition with the predicate text it stands for."""
@@ -61,6 +61,11 @@ def _user_names(f: ltl.Formula) -> set[str]:
     return out
 
 
+def _has_action(f: ltl.Formula) -> bool:
+    """Whether a ``did(...)`` atom occurs in ``f``."""
+    return any(isinstance(g, ltl.Atom) and isinstance(g.pred, ActionPred) for g in ltl.walk(f))
+
+
 def abstract(nnf: ltl.Formula) -> Abstraction:
     """Replace maximal temporal-free subformulas of an NNF formula by propositions.
 
@@ -68,12 +73,12 @@ def abstract(nnf: ltl.Formula) -> Abstraction:
     the others are ``p1``, ``p2``, ... by position, skipping every name the user gave, so
     names stay unique and a generated one never reads as a predicate of the spec."""
     props: list[str] = []
-    preds: list[BeliefPred] = []
+    preds: list[BeliefPred | ActionPred] = []
     by_tree: dict = {}
     reserved = _user_names(nnf)
     used: set[str] = set()
 
-    def name_for(pred: BeliefPred) -> str:
+    def name_for(pred: BeliefPred | ActionPred) -> str:
         if _IDENT.match(pred.text) and pred.text not in used:
             used.add(pred.text)
             return pred.text
@@ -84,7 +89,18 @@ def abstract(nnf: ltl.Formula) -> Abstraction:
         return f"p{k}"
 
     def go(f: ltl.Formula) -> ltl.Formula:
-        if ltl.is_temporal_free(f):
+        if isinstance(f, ltl.Atom) and isinstance(f.pred, ActionPred):
+            # did(a) is its own proposition: its truth comes from the action, not the belief,
+            # so it is never merged into a belief proposition (SEMANTICS §6).
+            key = ("did", f.pred.actions)
+            if key not in by_tree:
+                name = f.pred.text if f.pred.text not in used else name_for(f.pred)
+                used.add(name)
+                by_tree[key] = name
+                props.append(name)
+                preds.append(f.pred)
+            return ltl.Prop(by_tree[key], span=f.span)
+        if ltl.is_temporal_free(f) and not _has_action(f):
             pred = _belief(f)
             if isinstance(pred.tree, BConst):
                 return ltl.Const(pred.tree.value, span=f.span)

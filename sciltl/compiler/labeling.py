@@ -9,7 +9,8 @@ from __future__ import annotations
 import numpy as np
 
 from sciltl.compiler.abstraction import Abstraction
-from sciltl.compiler.check.predicates import BAnd, BConst, BOr, BTree, ExtAtom, LinAtom
+from sciltl.compiler.check.predicates import (ActionPred, BAnd, BConst, BOr, BTree, ExtAtom,
+                                              LinAtom)
 from sciltl.core.labels import DEFAULT_EPS, ExtremeAtom, Labeling, LinearAtom, PropExpr
 
 
@@ -45,5 +46,8 @@ def lower(ab: Abstraction, eps: float = DEFAULT_EPS) -> Labeling:
             return ("or", tuple(expr(x) for x in t.args))
         raise TypeError(f"not a belief predicate: {type(t).__name__}")
 
-    props = [expr(p.tree) for p in ab.preds]
-    return Labeling(atoms, props, list(ab.props), [p.text for p in ab.preds], eps)
+    # A did(...) proposition has no belief part (false from the belief alone); the runtime ORs
+    # in its bit when the step took one of its actions.
+    props = [("const", False) if isinstance(p, ActionPred) else expr(p.tree) for p in ab.preds]
+    did = {i: p.actions for i, p in enumerate(ab.preds) if isinstance(p, ActionPred)}
+    return Labeling(atoms, props, list(ab.props), [p.text for p in ab.preds], eps, did)

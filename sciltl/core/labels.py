@@ -53,6 +53,14 @@ class Labeling:
     prop_names: list[str]
     prop_texts: list[str] = field(default_factory=list)
     eps: float = DEFAULT_EPS
+    # did(...) propositions: prop index -> the actions (indices) whose step makes it true. Their
+    # ``props`` entry is ``('const', False)``: the belief alone never makes them true.
+    did: dict[int, tuple[int, ...]] = field(default_factory=dict)
+
+    @property
+    def has_did(self) -> bool:
+        """Whether some proposition speaks of the action just taken."""
+        return bool(self.did)
 
 
 def holds(op: str, value: float | np.ndarray, c: float,

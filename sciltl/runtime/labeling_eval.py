@@ -16,7 +16,7 @@ both give the same bits. The comparisons are those of ``sciltl.core.labels.holds
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -46,6 +46,8 @@ class CompiledLabeling:
     prog_arg: np.ndarray    # int32
     prop_start: np.ndarray  # int64 (P+1): program of prop i is prog[prop_start[i]:prop_start[i+1]]
     eps: float
+    # Letter bits that taking action a sets (did(...) propositions); empty when there are none.
+    action_bits: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
 
     @property
     def n_atoms(self) -> int:
@@ -170,7 +172,27 @@ def compile_labeling(labeling: Labeling, n_states: int) -> CompiledLabeling:
         atom_op=np.array(op, dtype=np.int8), atom_c=np.array(cs, dtype=np.float64),
         atom_size=np.array(size, dtype=np.int64), prog_op=np.array(pops, dtype=np.int32),
         prog_arg=np.array(pargs, dtype=np.int32), prop_start=np.array(starts, dtype=np.int64),
-        eps=float(labeling.eps))
+        eps=float(labeling.eps), action_bits=_action_bits(labeling))
+
+
+def _action_bits(labeling: Labeling) -> np.ndarray:
+    """For each action index, the letter bits of the did(...) propositions it makes true."""
+    n = 1 + max((a for acts in labeling.did.values() for a in acts), default=-1)
+    bits = np.zeros(n, dtype=np.int64)
+    for prop, acts in labeling.did.items():
+        for a in acts:
+            bits[a] |= 1 << prop
+    return bits
+
+
+def action_letter(cl: CompiledLabeling, a: int) -> int:
+    """The letter bits that taking action ``a`` adds to the belief's own (did(...))."""
+    return int(cl.action_bits[a]) if a < cl.action_bits.size else 0
+
+
+def has_did(cl: CompiledLabeling) -> bool:
+    """Whether the labeling has did(...) propositions (letters depend on the action)."""
+    return bool(cl.action_bits.any())
 
 
 _OPS = {v: k for k, v in OP_CODES.items()}

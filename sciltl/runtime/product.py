@@ -22,8 +22,8 @@ import numpy as np
 
 from sciltl.core.dfa import DFA
 from sciltl.core.model import Model
-from sciltl.runtime.belief import SparseBelief, initial_belief, update
-from sciltl.runtime.labeling_eval import CompiledLabeling, letter
+from sciltl.runtime.belief import SparseBelief, _action_index, initial_belief, update
+from sciltl.runtime.labeling_eval import CompiledLabeling, action_letter, letter
 
 
 class Outcome(enum.StrEnum):
@@ -102,7 +102,8 @@ def step(model: Model, cl: CompiledLabeling, dfa: DFA, x: ProductState,
     if x.status != RUNNING:
         raise ValueError(f"the run has already stopped ({x.status})")
     b = update(model, x.belief, a, o)
-    m = letter(cl, b)
+    # The letter of this step: the new belief's propositions, and did(a) for the action taken.
+    m = letter(cl, b) | action_letter(cl, _action_index(model, a))
     q = int(dfa.delta[x.q, m])
     return ProductState(b, q, status_of(dfa, q), m)
 

@@ -126,7 +126,8 @@ def view_of(model: Model, symbols: dict[str, int]) -> ModelView:
         return s
 
     single = model.var_names[0] if len(model.var_names) == 1 else None
-    return ModelView(model.n_states, tuple(model.var_names), values, state_index, single)
+    return ModelView(model.n_states, tuple(model.var_names), values, state_index, single,
+                     tuple(model.actions))
 
 
 class Checker:

@@ -14,7 +14,8 @@ from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
-from sciltl.compiler.check.predicates import BConst, BeliefPred, ExtAtom, LinAtom, band, bor
+from sciltl.compiler.check.predicates import (ActionPred, BConst, BeliefPred, ExtAtom, LinAtom,
+                                              band, bor)
 from sciltl.compiler.syntax import ast as A
 from sciltl.core import ltl
 from sciltl.core.labels import holds
@@ -74,6 +75,7 @@ class ModelView:
     var_values: dict[str, V]          # each variable's value in every state (arrays of length S)
     state_index: Callable[[list[V], Span | None], int]   # a state given by its variables' values
     single_var: Optional[str] = None  # the one variable of an explicit model
+    actions: tuple[str, ...] = ()     # the model's actions, for did(...)
 
 
 @dataclass
@@ -582,6 +584,28 @@ class Evaluator:
             raise self.err(f"{what} is a belief term: it can only be used in a predicate or a "
                            f"spec, not in {sc.where}", e)
         return sc.model
+
+    def _Did(self, e: A.Did, sc: Scope) -> V:
+        """``did(a)``, ``did(f[k])`` (one action of a family) or ``did(f)`` (any of them)."""
+        if not sc.temporal:
+            raise self.err(f"`did(...)` speaks of the action just taken: it can only be used in "
+                           f"a spec, not in {sc.where}", e)
+        assert sc.model is not None     # a spec is evaluated against the model
+        names = sc.model.actions
+        if e.index is not None:
+            k = self.const_value(e.index, sc, "an action index")
+            self.expect(k, ("int",), e.index, "the index of an action family")
+            want = f"{e.action}[{int(k.data)}]"
+            found = [i for i, n in enumerate(names) if n == want]
+        else:
+            want = e.action
+            found = [i for i, n in enumerate(names)
+                     if n == want or (n.startswith(want + "[") and n.endswith("]"))]
+        if not found:
+            close = difflib.get_close_matches(want, list(names), n=1)
+            raise self.err(f"`did({want})`: the model has no action `{want}`{_suggest(close)}",
+                           e)
+        return V("ltl", ltl.Atom(ActionPred(tuple(found), f"did({want})"), span=e.span))
 
     def _BeliefOf(self, e: A.BeliefOf, sc: Scope) -> V:
         m = self._need_belief(e, sc, "`b[...]`")

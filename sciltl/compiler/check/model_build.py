@@ -293,7 +293,7 @@ def probe_view(sk: ModelSkeleton, ev: Evaluator) -> ModelView:
         return 0
 
     return ModelView(1, tuple(v.name for v in sk.vars), space.env(), state_index,
-                     single_var="state" if sk.explicit else None)
+                     single_var="state" if sk.explicit else None, actions=tuple(sk.actions))
 
 
 # ---- building ------------------------------------------------------------------------------

@@ -152,3 +152,22 @@ def atoms_of(t: BTree) -> list[Union[LinAtom, ExtAtom]]:
     if isinstance(t, BConst):
         return []
     raise TypeError(f"not a belief predicate: {type(t).__name__}")
+
+
+@dataclass(frozen=True)
+class ActionPred:
+    """``did(a)``: true in the letter of a step that took one of ``actions`` (indices into the
+    model's actions), false at step 0, where no action has been taken (SEMANTICS §6).
+
+    It has no ``negate``: ``!did(a)`` is not ``did`` of the other actions (they differ at step
+    0), so NNF keeps the negation above it as a literal."""
+
+    actions: tuple[int, ...]
+    text: str = field(compare=False)
+
+    @property
+    def n_atoms(self) -> int:
+        return 0
+
+    def __str__(self) -> str:
+        return self.text

@@ -51,8 +51,8 @@ from sciltl.errors import SciltlError
 from sciltl.runtime.belief import SparseBelief, Successors, successors
 from sciltl.runtime.exact.policy import (BEYOND_HORIZON, FIXED, FIXED_VALUES, TIE_TOL, Layer,
                                          Policy)
-from sciltl.runtime.labeling_eval import (CompiledLabeling, batch_letters, compile_labeling,
-                                          letter)
+from sciltl.runtime.labeling_eval import (CompiledLabeling, action_letter, batch_letters,
+                                          compile_labeling, letter)
 from sciltl.runtime.product import (ACCEPTED, RUNNING, STUCK, VIOLATED, check_compatible,
                                     dfa_distance)
 
@@ -202,7 +202,9 @@ class BeliefGraph:
         """Every successor belief of the batch ``flat`` under action ``a``, with its letter."""
         ptr, idx, p = flat
         ch = successors(self.model, ptr, idx, p, a)
-        return Children(**vars(ch), letter=batch_letters(self.cl, ch.ptr, ch.idx, ch.p))
+        # did(a) propositions hold in the letter of every child reached by taking a.
+        lets = batch_letters(self.cl, ch.ptr, ch.idx, ch.p) | action_letter(self.cl, a)
+        return Children(**vars(ch), letter=lets)
 
 
 CHUNK_ENTRIES = 100_000   # belief entries per batch: bounds the temporary arrays

@@ -114,3 +114,43 @@ def test_check_warns_when_the_initial_belief_decides_a_spec(tmp_path, capsys):
 def test_solve_says_when_its_memory_estimate_is_past_the_cap(capsys):
     assert main(["solve", TIGER, "--horizon", "3", "--max-memory", "1M"]) in (0, 1)
     assert "the solver stops at --max-memory" in capsys.readouterr().err
+
+
+def test_model_export_reads_back_with_a_standard_yaml_reader(tmp_path):
+    import yaml
+
+    from sciltl.formats import load_model
+    f = tmp_path / "s.sciltl"
+    f.write_text("""pomdp m { var sw : {on, off}; var ans : {yes, no, y, n, x0x10};
+      action toggle { sw' = if sw == on then off else on; }
+      observations yes, no; observe { when sw == on => yes; otherwise => no; } }
+    spec s := F P(sw == off) >= 1;
+    """)
+    out = tmp_path / "m.yaml"
+    assert main(["model", "export", str(f), "-o", str(out)]) == 0
+    doc = yaml.safe_load(out.read_text())       # YAML 1.1: yes/no/on/off are booleans unquoted
+    assert doc["variables"]["sw"] == ["on", "off"]
+    assert doc["variables"]["ans"] == ["yes", "no", "y", "n", "x0x10"]
+    assert doc["observations"] == ["yes", "no"]
+    m = load_model(str(out))                     # and the project's own reader agrees
+    assert m.observations == ("yes", "no") and m.domains[0] == ("on", "off")
+
+
+def test_summary_steps_and_settings():
+    from sciltl.experiments.stats import format_summary, settings_line
+    base = {"runs": 3, "successes": 0, "success_rate": 0.0, "wilson95": (0.0, 0.5),
+            "steps_success_mean": float("nan"), "steps_success_std": float("nan"),
+            "failures": {}, "decisions": 3, "decision_time_mean": 0.01,
+            "decision_time_median": 0.01, "sims_per_second": 1000.0, "horizon": 40,
+            "settings": {"sims": 2000, "depth": 20, "c": 1.0, "rollout": "uniform",
+                         "reuse": False, "time_budget": 0.5, "greedy_eps": 0.25}}
+    text = format_summary(base)
+    assert "nan" not in text and "none (no successful run)" in text
+    one = dict(base, successes=1, steps_success_mean=7.0)
+    assert "7 (one successful run: no deviation)" in format_summary(one)
+    two = dict(base, successes=2, steps_success_mean=7.0, steps_success_std=1.0)
+    assert "7.00 ± 1.00 (mean ± standard deviation over 2 runs)" in format_summary(two)
+    line = settings_line(base["settings"], 40)
+    assert line.startswith("horizon=40, time_budget=0.5s per decision, depth=20")
+    assert "sims=" not in line and "greedy_eps" not in line
+    assert "greedy_eps=0.25" in settings_line(dict(base["settings"], rollout="greedy"))

@@ -71,6 +71,38 @@ def summarize(results: list[EpisodeResult]) -> dict:
     }
 
 
+def _steps(s: dict) -> str:
+    """The steps of the successful runs: mean ± standard deviation, or what there is."""
+    k = s["successes"]
+    if k == 0:
+        return "none (no successful run)"
+    if k == 1:
+        return f"{s['steps_success_mean']:.0f} (one successful run: no deviation)"
+    return (f"{s['steps_success_mean']:.2f} ± {s['steps_success_std']:.2f} "
+            f"(mean ± standard deviation over {k} runs)")
+
+
+def settings_line(st: dict, horizon: int | None = None) -> str:
+    """The settings that decided the runs, as options set them: the horizon first; the time
+    budget instead of --sims when it decided; options' sub-settings only where they act."""
+    shown: dict = {}
+    if horizon is not None:
+        shown["horizon"] = horizon
+    budget = st.get("time_budget")
+    for k, v in st.items():
+        if v is None or k == "time_budget":
+            continue
+        if k == "sims" and budget is not None:
+            shown["time_budget"] = f"{budget:g}s per decision"
+            continue
+        if k == "greedy_eps" and st.get("rollout", "uniform") == "uniform":
+            continue            # only greedy-like rollouts use it
+        if k == "n_init" and st.get("init", "none") == "none":
+            continue            # only a node initialisation uses it
+        shown[k] = v
+    return ", ".join(f"{k}={v}" for k, v in shown.items())
+
+
 def format_summary(summary: dict, title: str | None = None) -> str:
     """The summary as an aligned text table."""
     s = summary
@@ -79,7 +111,7 @@ def format_summary(summary: dict, title: str | None = None) -> str:
         ("runs", f"{s['runs']}"),
         ("successes", f"{s['successes']} ({100 * s['success_rate']:.1f}%, "
                       f"95% CI {100 * lo:.1f}–{100 * hi:.1f}%)"),
-        ("steps (successes)", f"{s['steps_success_mean']:.2f} ± {s['steps_success_std']:.2f}"),
+        ("steps of successes", _steps(s)),
     ]
     for cause, cnt in s["failures"].items():
         rows.append((f"failures: {cause}", f"{cnt}"))
@@ -92,9 +124,7 @@ def format_summary(summary: dict, title: str | None = None) -> str:
     if "wall_time" in s:
         rows.append(("wall time", f"{s['wall_time']:.2f} s"))
     if "settings" in s:
-        st = s["settings"]
-        rows.append(("settings", ", ".join(f"{k}={v}" for k, v in st.items()
-                                          if v is not None)))
+        rows.append(("settings", settings_line(s["settings"], s.get("horizon"))))
     w = max(len(r[0]) for r in rows)
     lines = [title] if title else []
     lines += [f"{name.ljust(w)}  {val}" for name, val in rows]

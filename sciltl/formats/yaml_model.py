@@ -839,8 +839,19 @@ def parse_yaml(text: str, file: str = "<string>", name: str = "model") -> Model:
 
 # -- the writer ---------------------------------------------------------------------------------
 def _flow(x: Any) -> str:
-    """One YAML flow value quoted by the loader's rules (so names come back as the same names)."""
-    s = yaml.dump(x, Dumper=_Dumper, default_flow_style=True, width=1 << 30)
+    """One YAML flow value quoted by the loader's rules (so names come back as the same names),
+    and also by YAML 1.1's, which standard readers (``yaml.safe_load``) apply: there ``yes``,
+    ``no``, ``on``, ``off``, ``0x10`` or ``12:30`` are not strings unless quoted."""
+    if isinstance(x, (list, tuple)):
+        return "[" + ", ".join(_flow(v) for v in x) + "]"
+    s = _dump_flow(x, _Dumper)
+    if isinstance(x, str) and yaml.safe_load(s) != x:
+        s = _dump_flow(x, yaml.SafeDumper)
+    return s
+
+
+def _dump_flow(x: Any, dumper: Any) -> str:
+    s = yaml.dump(x, Dumper=dumper, default_flow_style=True, width=1 << 30)
     return s[:-5] if s.endswith("\n...\n") else s.rstrip("\n")
 
 

@@ -111,13 +111,111 @@ def _parser():
     return _PARSER
 
 
-def mona_program(f: Formula, props: Sequence[str]) -> str:
-    """The MONA program ltlf2dfa builds for ``f`` (its parser, then ``MonaProgram``)."""
+def ltlf2dfa_program(f: Formula, props: Sequence[str]) -> str:
+    """The MONA program ltlf2dfa itself builds for ``f`` (its parser, then ``MonaProgram``).
+
+    Kept as the reference ``mona_program`` is tested against: ltlf2dfa's parser and its
+    ``to_mona`` recurse once per level (X depth ~250, U ~170 and F[<=165] overflowed Python's
+    stack), so the pipeline no longer goes through them."""
     from ltlf2dfa.base import MonaProgram
 
     index = {p: i for i, p in enumerate(props)}
     parsed = _parser()(to_ltlf2dfa_text(f, index))
     return MonaProgram(parsed).mona_program()
+
+
+# ltlf2dfa's MONA header: positions 0..max($) of a finite trace, $ closed downwards.
+_HEADER = "var2 $ where ~ex1 p where true: p notin $ & p+1 in $;\nallpos $"
+# The program's text grows with the formula, and doubles under each R or G (ltlf2dfa writes
+# the right operand twice): past this many characters MONA would not finish anyway.
+MAX_MONA_TEXT = 1 << 24
+
+
+def _next_var(v: str) -> str:
+    """ltlf2dfa's ``new_var``: the first-order variable one level down."""
+    return "v_1" if v == "0" else f"v_{int(v[2:]) + 1}"
+
+
+def mona_program(f: Formula, props: Sequence[str]) -> str:
+    """The MONA program for ``f``: ltlf2dfa's encoding, written from our formula directly.
+
+    The same first-order encoding as ltlf2dfa's ``to_mona`` (``ex1``/``all1`` over the trace's
+    positions, propositions as second-order variables ``P<i>``), produced with an explicit stack,
+    so any depth the checker accepts is written out; a program over ``MAX_MONA_TEXT``
+    characters is refused with that limit named."""
+    index = {p: i for i, p in enumerate(props)}
+    out: list[str] = []
+    size = 0
+    used: set[int] = set()
+    stack: list[str | tuple[Formula, str]] = [(desugar_all(f), "0")]
+    while stack:
+        item = stack.pop()
+        if isinstance(item, str):
+            out.append(item)
+            size += len(item)
+            if size > MAX_MONA_TEXT:
+                raise SciltlError(f"the MONA program for this formula exceeds {MAX_MONA_TEXT:,} "
+                                  f"characters (MAX_MONA_TEXT; nested G and R double it); use "
+                                  f"--backend native")
+            continue
+        g, v = item
+        pieces: list[str | tuple[Formula, str]]
+        match g:
+            case Const():
+                pieces = ["true" if g.value else "false"]
+            case Prop():
+                i = index[g.name]
+                used.add(i)
+                pieces = [f"({v} in P{i})"]
+            case Not():
+                pieces = ["~(", (g.arg, v), ")"]
+            case And() | Or():
+                parts: list[Formula] = []
+                todo: list[Formula] = [g]
+                while todo:     # a chain of one operator is one n-ary group, as ltlf2dfa reads it
+                    h = todo.pop()
+                    if type(h) is type(g):
+                        todo += [h.right, h.left]
+                    else:
+                        parts.append(h)
+                op = " & " if isinstance(g, And) else " | "
+                pieces = ["("]
+                for k, h in enumerate(parts):
+                    pieces += [op, (h, v)] if k else [(h, v)]
+                pieces.append(")")
+            case Next() | WeakNext():
+                x = _next_var(v)
+                step = f"{x}=1" if v == "0" else f"{x}={v}+1"
+                pieces = [f"(ex1 {x}: {x} in $ & {step} & ", (g.arg, x), ")"]
+                if isinstance(g, WeakNext):
+                    last = "0" if v == "0" else v
+                    pieces = [f"(({last} = max($)) | "] + pieces + [")"]
+            case Until() | Eventually():
+                left, right = (Const(True), g.arg) if isinstance(g, Eventually) else (g.left,
+                                                                                     g.right)
+                x = _next_var(v)
+                y = _next_var(x)
+                pieces = [f"(ex1 {x}: {x} in $ & {v}<={x}&{x}<=max($) & ", (right, x),
+                          f" & (all1 {y}: {y} in $ & {v}<={y}&{y}<{x} => ", (left, y), "))"]
+            case Release() | Always():
+                left, right = (Const(False), g.arg) if isinstance(g, Always) else (g.left,
+                                                                                   g.right)
+                x = _next_var(v)
+                y = _next_var(x)
+                pieces = [f"((ex1 {x}: {x} in $ & {v}<={x}&{x}<=max($) & ", (left, x),
+                          f" & (all1 {y}: {y} in $ & {v}<={y}&{y}<={x} => ", (right, y),
+                          f")) | (all1 {y}: {y} in $ & {v}<={y}&{y}<=max($) => ", (right, y),
+                          "))"]
+            case Atom():
+                raise TypeError("build_dfa needs an abstracted formula (Prop/Const leaves), "
+                                "got an Atom")
+            case _:
+                raise unknown_node(g)
+        stack += reversed(pieces)
+    body = "".join(out)
+    free = ", ".join(f"P{i}" for i in sorted(used))
+    decl = f"var2 {free};\n" if free else ""
+    return f"# written by sciltl in ltlf2dfa's encoding;\n{_HEADER};\n{decl}{body};\n"
 
 
 MEMORY_LIMIT_MB = 4096   # MONA's address space; SCILTL_MONA_MEMORY_MB overrides it

@@ -6,6 +6,7 @@ out as ``SciltlError`` with a span.
 """
 from __future__ import annotations
 
+import dataclasses
 import functools
 import re
 from importlib import resources
@@ -386,6 +387,33 @@ def _previous_token_end(text: str, pos: int | None) -> tuple[int, int] | None:
     return line, col
 
 
+# Levels of syntax a file may nest (an operator, a parenthesis, a declaration each count one).
+# Every later pass (the checker, desugaring, NNF, both automaton backends) is checked to handle
+# this depth (tests/test_reliability_depth.py); deeper input is refused here, where it is cheap.
+MAX_NESTING = 200
+
+
+def _check_nesting(prog: A.Program, file: str) -> None:
+    """Refuse a tree deeper than MAX_NESTING, pointing at its deepest node (walked iteratively)."""
+    stack: list[tuple[object, int]] = [(prog, 1)]
+    while stack:
+        node, depth = stack.pop()
+        if depth > MAX_NESTING:
+            span = getattr(node, "span", None) or Span(file, 1, 1, 1, 2)
+            raise SciltlError(f"the input is nested too deeply: more than {MAX_NESTING} levels "
+                              f"of nested operators here (MAX_NESTING)", span)
+        for f in dataclasses.fields(node):     # type: ignore[arg-type]
+            if f.name == "span":
+                continue
+            val = getattr(node, f.name)
+            items = val if isinstance(val, (list, tuple)) else (val,)
+            for x in items:
+                if isinstance(x, A.Node):
+                    stack.append((x, depth + 1))
+                elif isinstance(x, (list, tuple)):
+                    stack.extend((y, depth + 1) for y in x if isinstance(y, A.Node))
+
+
 def parse(text: str, file: str = "<input>") -> A.Program:
     """Parse a whole .sciltl source into a ``Program``; raises ``SciltlError`` on bad input."""
     prog = _parse(text, file, "start")
@@ -404,7 +432,9 @@ def _parse(text: str, file: str, start: str) -> A.Node:
     except RecursionError:
         raise SciltlError("the input is nested too deeply", Span(file, 1, 1, 1, 2)) from None
     try:
-        return _Build(file).transform(tree)
+        prog = _Build(file).transform(tree)
+        _check_nesting(prog, file)
+        return prog
     except RecursionError:
         raise SciltlError("the input is nested too deeply", Span(file, 1, 1, 1, 2)) from None
     except lark.exceptions.VisitError as err:

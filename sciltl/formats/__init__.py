@@ -27,11 +27,12 @@ def load_model(path: str | Path) -> Model:
     if reader is None:
         raise SciltlError(f"{p}: unknown model file type {p.suffix or '(no suffix)'!r}; "
                           "expected .yaml, .yml or .POMDP")
-    if not p.exists():
-        raise SciltlError(f"{p}: no such model file")
-    if p.is_dir():
-        raise SciltlError(f"{p}: is a directory, not a model file")
     try:
+        # Inside the try: Path.exists raises for a name too long for the file system.
+        if not p.exists():
+            raise SciltlError(f"{p}: no such model file")
+        if p.is_dir():
+            raise SciltlError(f"{p}: is a directory, not a model file")
         return reader(p)
     except OSError as e:
         raise SciltlError(f"{p}: cannot read model file: {e.strerror or e}") from None

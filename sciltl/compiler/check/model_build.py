@@ -51,6 +51,13 @@ class ModelSkeleton:
     tables: dict[str, A.Table] = field(default_factory=dict)   # model-level T / O
     # Errors that do not stop the model from being built; reported with the build's own.
     deferred: list[Diagnostic] = field(default_factory=list)
+    # Action families: each member's index binding (``ping[2]``: {"j": 2}), and each family's
+    # members in order.
+    action_locals: dict[str, dict[str, V]] = field(default_factory=dict)
+    families: dict[str, list[str]] = field(default_factory=dict)
+    # For each `observe` block (by position): the actions it applies to, with the bindings of
+    # `observe after ping[j]`.
+    observe_targets: dict[int, dict[str, dict[str, V]]] = field(default_factory=dict)
 
     @property
     def n_states(self) -> int:
@@ -120,6 +127,15 @@ def skeleton(decl: A.PomdpDecl, ev: Evaluator, sc: Scope, symbols: dict[str, int
                 for n, s in zip(item.names, spans):
                     if once("observation", n, s):
                         observations.append(n)
+        elif isinstance(item, A.ActionDecl) and item.family is not None:
+            members = _family_members(item, ev, sc, bag)
+            sk.families[item.name] = [m for m, _ in members]
+            for mname, k in members:
+                if mname in action_decls or not once("action", mname, item.name_span):
+                    continue
+                action_decls[mname] = item
+                sk.action_locals[mname] = {item.family[0]: V("int", np.int64(k))}
+                actions.append(mname)
         elif isinstance(item, A.ActionDecl):
             if item.name in action_decls:
                 bag.error(f"duplicate action `{item.name}` (first at line "
@@ -155,16 +171,8 @@ def skeleton(decl: A.PomdpDecl, ev: Evaluator, sc: Scope, symbols: dict[str, int
         bag.error(f"model `{decl.name}` has no actions", decl.name_span)
     if not observations:
         bag.error(f"model `{decl.name}` declares no `observations`", decl.name_span)
-    for o in sk.observes:
-        spans = o.after_spans or (o.span,) * len(o.after)
-        for a, sp in zip(o.after, spans):
-            if a not in actions:
-                close = difflib.get_close_matches(a, list(actions), n=1)
-                hint = f"; did you mean `{close[0]}`?" if close else ""
-                # Deferred, not fatal: the block simply applies to no such action, so the rest
-                # of the model can still be built and its own errors reported with this one.
-                sk.deferred.append(Diagnostic(f"unknown action `{a}` in `observe after`{hint}",
-                                              sp))
+    for bi, o in enumerate(sk.observes):
+        sk.observe_targets[bi] = _observe_targets(o, sk, ev, sc)
     if len(sk.inits) > 1:
         bag.error("the initial distribution is given twice", sk.inits[1].span)
     if sk.vars and sk.n_states > MAX_STATES and not decl.reachable:
@@ -175,6 +183,76 @@ def skeleton(decl: A.PomdpDecl, ev: Evaluator, sc: Scope, symbols: dict[str, int
                   f"more than the limit of 2**62 (MAX_PRODUCT) even for a `reachable` model",
                   decl.name_span)
     return sk
+
+
+MAX_FAMILY = 10_000     # actions one `action f[j in lo..hi]` may declare
+
+
+def _family_members(item: A.ActionDecl, ev: Evaluator, sc: Scope, bag: DiagnosticBag
+                    ) -> list[tuple[str, int]]:
+    """The members ``f[lo]``, ..., ``f[hi]`` of an action family, with their indices."""
+    assert item.family is not None
+    j, lo_e, hi_e = item.family
+    try:
+        lo = ev.expect(ev.const_value(lo_e, sc, "an action family's range"), ("int",), lo_e,
+                       "the low end of an action family")
+        hi = ev.expect(ev.const_value(hi_e, sc, "an action family's range"), ("int",), hi_e,
+                       "the high end of an action family")
+    except SciltlError as e:
+        bag.extend(e)
+        return []
+    n = int(hi.data) - int(lo.data) + 1
+    if n < 1:
+        bag.error(f"the action family `{item.name}` is empty ({int(lo.data)}..{int(hi.data)})",
+                  item.name_span)
+        return []
+    if n > MAX_FAMILY:
+        bag.error(f"the action family `{item.name}` has {n} actions, more than {MAX_FAMILY}",
+                  item.name_span)
+        return []
+    return [(f"{item.name}[{k}]", k) for k in range(int(lo.data), int(hi.data) + 1)]
+
+
+def _observe_targets(o: A.Observe, sk: ModelSkeleton, ev: Evaluator, sc: Scope
+                     ) -> dict[str, dict[str, V]]:
+    """The actions an `observe after` block applies to, each with its index binding; unknown
+    names are recorded in ``sk.deferred`` (not fatal: the block applies to no such action, and
+    the rest of the model can still be built and its own errors reported with this one)."""
+    out: dict[str, dict[str, V]] = {}
+    spans = o.after_spans or (o.span,) * len(o.after)
+    index = o.after_index or (None,) * len(o.after)
+    for a, sp, idx in zip(o.after, spans, index):
+        members = sk.families.get(a)
+        if idx is None and members is None:
+            if a in sk.actions:
+                out[a] = {}
+                continue
+            close = difflib.get_close_matches(a, list(sk.actions) + list(sk.families), n=1)
+            hint = f"; did you mean `{close[0]}`?" if close else ""
+            sk.deferred.append(Diagnostic(f"unknown action `{a}` in `observe after`{hint}", sp))
+        elif members is None:
+            sk.deferred.append(Diagnostic(f"`{a}` is not an action family: write `observe "
+                                          f"after {a}`", sp))
+        elif idx is None:
+            out.update((m, {}) for m in members)
+        elif isinstance(idx, A.Name) and idx.id not in sc.consts:
+            # `observe after ping[j]`: every member, with j bound to its index.
+            for m in members:
+                out[m] = {idx.id: sk.action_locals[m][next(iter(sk.action_locals[m]))]}
+        else:
+            try:
+                k = ev.expect(ev.const_value(idx, sc, "an action index"), ("int",), idx,
+                              "the index of an action family")
+            except SciltlError as e:
+                sk.deferred.extend(e.diagnostics)
+                continue
+            m = f"{a}[{int(k.data)}]"
+            if m in members:
+                out[m] = {}
+            else:
+                sk.deferred.append(Diagnostic(f"`{m}` is not in the family `{a}` "
+                                              f"({members[0]}..{members[-1]})", sp))
+    return out
 
 
 def _domain(d: A.Node, info: VarInfo, ev: Evaluator, sc: Scope, new_symbol) -> None:
@@ -304,8 +382,14 @@ class _Builder:
         self.sk, self.space, self.ev, self.bag, self.probe = sk, space, ev, bag, probe
         self.env = space.env()
         self.n = space.states.size
-        self.sc = replace(sc, vars=self.env, where="the model")
+        self.sc = self.base_sc = replace(sc, vars=self.env, where="the model")
         self.obs_index = {o: i for i, o in enumerate(sk.observations)}
+
+    def _for_action(self, a: str, extra: dict[str, V] | None = None) -> None:
+        """Evaluate what follows with the index of ``a``'s family (and ``extra``) bound."""
+        bound = {**self.sk.action_locals.get(a, {}), **(extra or {})}
+        self.sc = replace(self.base_sc, locals={**self.base_sc.locals, **bound}) if bound \
+            else self.base_sc
 
     def _bool_mask(self, e: A.Expr, sc: Scope, what: str) -> np.ndarray:
         v = self.ev.ev(e, sc)
@@ -326,6 +410,7 @@ class _Builder:
 
     # -- initial distribution
     def init(self) -> np.ndarray:
+        self._for_action("")
         fixed = np.ones(self.n, dtype=bool)
         csc = replace(self.sc, vars=None, where="a variable's initial value")
         for i, v in enumerate(self.sk.vars):
@@ -391,6 +476,7 @@ class _Builder:
     # -- transitions
     def transitions(self, a: str) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
         """Outcomes ``(prob, next state)`` per evaluated state, and availability."""
+        self._for_action(a)
         decl = self.sk.action_decls.get(a)
         live = np.ones(self.n, dtype=bool)
         if decl is not None and decl.requires is not None:
@@ -538,6 +624,7 @@ class _Builder:
     # -- observations
     def observation(self, a: str) -> np.ndarray:
         """``O[s', o]`` for action ``a`` over the evaluated states."""
+        self._for_action(a)
         decl = self.sk.action_decls.get(a)
         tables = [s for s in (decl.body if decl else ()) if isinstance(s, A.Table)
                   and s.which == "O"]
@@ -545,12 +632,15 @@ class _Builder:
             raise self.ev.err(f"`O` is given twice for `{a}`", tables[1])
         if tables:
             return self._table_O(tables[0])
-        blocks = [o for o in self.sk.observes if a in o.after] or \
-                 [o for o in self.sk.observes if not o.after]
-        if len(blocks) > 1:
-            raise self.ev.err(f"two `observe` blocks apply to `{a}`", blocks[1])
-        if blocks:
-            return self._observe(blocks[0], a)
+        targets = self.sk.observe_targets
+        chosen = [i for i, o in enumerate(self.sk.observes) if a in targets.get(i, {})] or \
+                 [i for i, o in enumerate(self.sk.observes) if not o.after]
+        if len(chosen) > 1:
+            raise self.ev.err(f"two `observe` blocks apply to `{a}`",
+                              self.sk.observes[chosen[1]])
+        if chosen:
+            self._for_action(a, targets.get(chosen[0], {}).get(a))
+            return self._observe(self.sk.observes[chosen[0]], a)
         if "O" in self.sk.tables:
             return self._table_O(self.sk.tables["O"])
         raise self.ev.err(f"no observation function for action `{a}`: add an `observe` block or "

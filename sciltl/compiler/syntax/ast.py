@@ -263,6 +263,8 @@ class ActionDecl(Node):
     requires: Optional[Expr]
     body: tuple[Node, ...]         # Assign | Table
     name_span: Optional[Span] = _span()
+    # ``action ping[j in lo..hi]``: (j, lo, hi); the family's actions are ping[lo], ..., ping[hi]
+    family: Optional[tuple[str, Expr, Expr]] = None
 
 
 @dataclass(frozen=True)
@@ -281,6 +283,9 @@ class Observe(Node):
     after: tuple[str, ...]         # the actions it applies to; () = all
     cases: tuple[ObsCase, ...]
     after_spans: tuple = _span()   # where each name of ``after`` is written
+    # For each name of ``after``: None, or the index of a family member (``ping[2]``), or a
+    # bare name that binds the index over the whole family (``ping[j]``).
+    after_index: tuple = ()
 
 
 # ---- declarations --------------------------------------------------------------------------

@@ -156,8 +156,17 @@ class _Build(Transformer):
         return (ch[0], ch[1])
 
     def action_decl(self, meta, ch):
-        return A.ActionDecl(str(ch[0]), ch[1], tuple(ch[2:]), span=self._s(meta),
-                            name_span=self._t(ch[0]))
+        return A.ActionDecl(str(ch[0]), ch[2], tuple(ch[3:]), span=self._s(meta),
+                            name_span=self._t(ch[0]), family=ch[1])
+
+    def action_family(self, meta, ch):
+        return (str(ch[0]), ch[1], ch[2])
+
+    def after_names(self, meta, ch):
+        return ch
+
+    def after_name(self, meta, ch):
+        return (ch[0], ch[1])
 
     def every_decl(self, meta, ch):
         return A.EveryStep(tuple(ch), span=self._s(meta))
@@ -204,9 +213,12 @@ class _Build(Transformer):
         return tuple(ch)
 
     def observe_decl(self, meta, ch):
-        toks = ch[0] if ch[0] is not None else []
-        return A.Observe(tuple(str(t) for t in toks), tuple(ch[1:]), span=self._s(meta),
-                         after_spans=tuple(self._t(t) for t in toks))
+        entries = ch[0] if ch[0] is not None else []
+        return A.Observe(tuple(str(t) for t, _ in entries), tuple(ch[1:]), span=self._s(meta),
+                         after_spans=tuple(self._t(t) for t, _ in entries),
+                         # () when no name has an index: the same tree as code builds it
+                         after_index=tuple(i for _, i in entries)
+                         if any(i is not None for _, i in entries) else ())
 
     def obs_when(self, meta, ch):
         return A.ObsCase(ch[0], ch[1], span=self._s(meta))

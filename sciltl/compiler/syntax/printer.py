@@ -135,13 +135,19 @@ def _item(it: A.Node, ind: str) -> list[str]:
                 + "}"]
     if isinstance(it, A.ActionDecl):
         req = f" requires {expr(it.requires)}" if it.requires is not None else ""
+        name = it.name
+        if it.family is not None:
+            j, lo, hi = it.family
+            name += f"[{j} in {expr(lo, _OR)}..{expr(hi, _OR)}]"
         body = " ".join(_stmt(s) for s in it.body)
-        return [f"{ind}action {it.name}{req} {{ {body} }}" if body else
-                f"{ind}action {it.name}{req} {{ }}"]
+        return [f"{ind}action {name}{req} {{ {body} }}" if body else
+                f"{ind}action {name}{req} {{ }}"]
     if isinstance(it, A.EveryStep):
         return [f"{ind}every step {{"] + [f"{ind}  {_stmt(s)}" for s in it.body] + [f"{ind}}}"]
     if isinstance(it, A.Observe):
-        after = f" after {', '.join(it.after)}" if it.after else ""
+        idx = it.after_index or (None,) * len(it.after)
+        names = [n if i is None else f"{n}[{expr(i)}]" for n, i in zip(it.after, idx)]
+        after = f" after {', '.join(names)}" if it.after else ""
         lines = [f"{ind}observe{after} {{"]
         for c in it.cases:
             head = "otherwise" if c.guard is None else f"when {expr(c.guard)}"

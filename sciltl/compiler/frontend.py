@@ -12,10 +12,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Iterable, Optional
 
+import numpy as np
+
 from sciltl.compiler.abstraction import Abstraction, abstract
 from sciltl.compiler.automata import build_dfa, resolve_backend
 from sciltl.compiler.check.checker import CheckedProgram, Spec, check_file, check_text
-from sciltl.core.dfa import DFA
+from sciltl.core import display, drawing
+from sciltl.core.dfa import DFA, MAX_DRAWN_PROPS, MAX_DRAWN_STATES
+from sciltl.core.ltl import to_text
 from sciltl.errors import SciltlError
 
 
@@ -51,6 +55,42 @@ class CompiledSpec:
     def accepts(self, trace: Iterable[Iterable[str]]) -> bool:
         """Whether the DFA accepts the (non-empty) trace of proposition sets."""
         return self.dfa.accepts([frozenset(x) for x in trace])
+
+    # -- display: a short summary, not the arrays (the dataclass repr ran to ~95,000 chars) ---
+    def summary_rows(self) -> list[tuple[str, str]]:
+        """The rows of the short summary: the formula, its NNF, each proposition with what it
+        stands for, the DFA and the model in one line each."""
+        d, m = self.dfa, self.program.model
+        rows = [("formula", to_text(self.spec.formula)), ("NNF", to_text(self.spec.nnf))]
+        legend = self.legend()
+        shown = list(legend.items())[:8]
+        rows += [(f"  {p}", text) for p, text in shown]
+        if len(legend) > len(shown):
+            rows.append(("  ...", f"{len(legend) - len(shown)} more propositions"))
+        acc = [int(q) for q in np.flatnonzero(d.accepting)]
+        rows.append(("DFA", f"{display.plural(d.n_states, 'state')}, initial {d.init}, "
+                            f"accepting {display.names(acc) or '(none)'}, trap "
+                            f"{d.trap if d.trap >= 0 else '(none)'} ({self.backend})"))
+        rows.append(("model", f"{m.name!r}: {display.plural(m.n_states, 'state')}, "
+                              f"{display.plural(m.n_actions, 'action')}, "
+                              f"{display.plural(m.n_obs, 'observation')}"))
+        if self.program.consts:
+            rows.append(("constants", display.names(f"{k}={v!r}"
+                                                    for k, v in self.program.consts.items())))
+        return rows
+
+    def _title(self) -> str:
+        return f"CompiledSpec {self.name!r} of {self.program.file}"
+
+    def __repr__(self) -> str:
+        return display.text(self._title(), self.summary_rows())
+
+    def _repr_html_(self) -> str:
+        """The summary, and the DFA drawn with its legend where Graphviz is installed."""
+        small = (self.dfa.n_states <= MAX_DRAWN_STATES and
+                 len(self.dfa.props) <= MAX_DRAWN_PROPS)
+        svg = drawing.svg(self.dfa, self.legend()) if small else None
+        return display.to_html(self._title(), self.summary_rows(), svg or "")
 
 
 def select_spec(program: CheckedProgram, name: Optional[str]) -> Spec:

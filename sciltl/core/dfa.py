@@ -23,12 +23,16 @@ from typing import Any, Callable, Iterable, Sequence
 
 import numpy as np
 
+from sciltl.core import display, drawing
 from sciltl.errors import SciltlError
 
 Letter = int | Iterable[str]
 
 # The explicit DFA has 2**P columns; past this many propositions it does not fit in memory.
 EXPLICIT_MAX_PROPS = 20
+# A notebook draws DFAs up to this size; larger ones show their text summary.
+MAX_DRAWN_STATES = 60
+MAX_DRAWN_PROPS = 10
 # And at most this many table entries (int32: 512 MiB), whatever the split into states x letters.
 EXPLICIT_MAX_ENTRIES = 1 << 27
 
@@ -195,6 +199,35 @@ class DFA:
         d = cls(tuple(props), delta, int(init), accepting, -1 if trap is None else int(trap))
         d.validate()
         return d
+
+    # ------------------------------------------------------------ display
+    def summary_rows(self, max_edges: int = 14) -> list[tuple[str, str]]:
+        """The rows of the short summary: propositions, initial, accepting and trap states,
+        then the first ``max_edges`` transitions with their guards."""
+        acc = [int(q) for q in np.flatnonzero(self.accepting)]
+        rows = [("propositions", display.names(self.props) or "(none)"),
+                ("initial", str(self.init)), ("accepting", display.names(acc) or "(none)"),
+                ("trap", str(self.trap) if self.trap >= 0 else "(none)")]
+        if len(self.props) > MAX_DRAWN_PROPS:
+            return rows + [("transitions", f"{self.n_letters} letters per state: not listed")]
+        es = drawing.edges(self)
+        for q, t, letters in es[:max_edges]:
+            rows.append((f"{q} -> {t}", drawing.guard_text(letters, self.props)))
+        if len(es) > max_edges:
+            rows.append(("...", f"{len(es) - max_edges} more transitions"))
+        return rows
+
+    def __repr__(self) -> str:
+        return display.text(f"DFA: {display.plural(self.n_states, 'state')}, "
+                            f"{display.plural(len(self.props), 'proposition')}",
+                            self.summary_rows())
+
+    def _repr_svg_(self) -> str | None:
+        """The automaton drawn by Graphviz, for notebooks (None, so the text is shown instead,
+        when Graphviz is missing or the automaton is too large to read as a picture)."""
+        if self.n_states > MAX_DRAWN_STATES or len(self.props) > MAX_DRAWN_PROPS:
+            return None
+        return drawing.svg(self)
 
 
 def _is_int(x: Any) -> bool:

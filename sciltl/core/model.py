@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from sciltl.core import display
+
 ROW_TOL = 1e-9
 
 
@@ -56,3 +58,36 @@ class Model:
         if len(vals) == 1:
             return str(vals[0])
         return "(" + ", ".join(f"{n}={x}" for n, x in zip(self.var_names, vals)) + ")"
+
+    # -- display -------------------------------------------------------------------------
+    def summary_rows(self) -> list[tuple[str, str]]:
+        """The rows of the short summary: variables, actions, observations, initial support,
+        transitions."""
+        groups: list[tuple[list[str], str]] = []
+        for n, dom in zip(self.var_names, self.domains):
+            d = display.domain(dom)
+            if groups and groups[-1][1] == d:
+                groups[-1][0].append(n)
+            else:
+                groups.append(([n], d))
+        support = int((self.init > 0).sum())
+        nnz = sum(int(len(ix)) for ix in self.T_indices)
+        rows = [("variables", "; ".join(f"{', '.join(ns)} : {d}" for ns, d in groups)),
+                ("actions", display.names(self.actions)),
+                ("observations", display.names(self.observations)),
+                ("initial", f"{display.plural(support, 'state')} with positive probability"),
+                ("transitions", f"{nnz} nonzero entries over {self.n_actions} actions")]
+        if self.available is not None and not self.available.all():
+            rows.append(("unavailable", f"{int((~self.available).sum())} (action, state) pairs"))
+        return rows
+
+    def _title(self) -> str:
+        return (f"Model {self.name!r}: {display.plural(self.n_states, 'state')}, "
+                f"{display.plural(self.n_actions, 'action')}, "
+                f"{display.plural(self.n_obs, 'observation')}")
+
+    def __repr__(self) -> str:
+        return display.text(self._title(), self.summary_rows())
+
+    def _repr_html_(self) -> str:
+        return display.to_html(self._title(), self.summary_rows())

@@ -12,13 +12,14 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Callable, Generator, Iterable, Iterator
 
+from sciltl.core import display
 from sciltl.core.dfa import DFA
 from sciltl.core.labels import Labeling
 from sciltl.core.model import Model
 from sciltl.errors import SciltlError
 from sciltl.experiments.distributed import DaskEngine
 from sciltl.experiments.episodes import EpisodeResult, run_episode, warm_up
-from sciltl.experiments.stats import summarize
+from sciltl.experiments.stats import summarize, summary_rows
 from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
 from sciltl.runtime.limits import MCTSSettings, check_limits
 
@@ -134,6 +135,17 @@ class ExperimentResult:
         d.update(settings=self.settings.as_dict(), seed=self.seed, horizon=self.horizon,
                  wall_time=self.wall_time)
         return d
+
+    def _title(self) -> str:
+        return (f"ExperimentResult: {len(self.results)} runs, seed {self.seed}, "
+                f"horizon {self.horizon}")
+
+    def __repr__(self) -> str:
+        """The summary (success rate and interval, steps, failures, timing), not the runs."""
+        return display.text(self._title(), summary_rows(self.summary()))
+
+    def _repr_html_(self) -> str:
+        return display.to_html(self._title(), summary_rows(self.summary()))
 
 
 def run_experiment(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,

@@ -105,6 +105,16 @@ def settings_line(st: dict, horizon: int | None = None) -> str:
 
 def format_summary(summary: dict, title: str | None = None) -> str:
     """The summary as an aligned text table."""
+    rows = summary_rows(summary)
+    w = max(len(r[0]) for r in rows)
+    lines = [title] if title else []
+    lines += [f"{name.ljust(w)}  {val}" for name, val in rows]
+    return "\n".join(lines)
+
+
+def summary_rows(summary: dict) -> list[tuple[str, str]]:
+    """The summary's rows, (label, value): what ``format_summary`` prints and what a
+    notebook shows of an experiment's result."""
     s = summary
     lo, hi = s["wilson95"]
     rows = [
@@ -125,7 +135,4 @@ def format_summary(summary: dict, title: str | None = None) -> str:
         rows.append(("wall time", f"{s['wall_time']:.2f} s"))
     if "settings" in s:
         rows.append(("settings", settings_line(s["settings"], s.get("horizon"))))
-    w = max(len(r[0]) for r in rows)
-    lines = [title] if title else []
-    lines += [f"{name.ljust(w)}  {val}" for name, val in rows]
-    return "\n".join(lines)
+    return rows

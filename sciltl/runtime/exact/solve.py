@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from sciltl.core import display
 from sciltl.core.dfa import DFA
 from sciltl.core.labels import Labeling
 from sciltl.core.model import Model
@@ -362,6 +363,32 @@ class SolveResult:
             "root_status": self.root_status,
             "seconds": self.seconds,
         }
+
+    def _title(self) -> str:
+        within = "with no horizon" if self.horizon is None else \
+            f"within {display.plural(self.horizon, 'step')}"
+        return f"SolveResult: V* = {self.value:.6g} {within}"
+
+    def summary_rows(self) -> list[tuple[str, str]]:
+        """The rows of the short summary: the best first actions, each action's value, the
+        size of the search and its time (the policy tree is left out)."""
+        acts = self.policy.model.actions
+        rows = [("best first action", display.names(acts[a] for a in self.best_actions)
+                 or "(none)"),
+                ("action values", display.names(f"{acts[a]}: {v:.6g}"
+                                                for a, v in self.action_values.items())),
+                ("explored", f"{self.nodes} product nodes, {self.beliefs} beliefs"
+                             + (f", {self.iterations} sweeps" if self.iterations else "")),
+                ("time", f"{self.seconds:.2f} s")]
+        if self.root_status != RUNNING:
+            rows.append(("initial state", f"already {self.root_status}"))
+        return rows
+
+    def __repr__(self) -> str:
+        return display.text(self._title(), self.summary_rows())
+
+    def _repr_html_(self) -> str:
+        return display.to_html(self._title(), self.summary_rows())
 
 
 def _root(model: Model, graph: BeliefGraph, dfa: DFA) -> tuple[int, int]:

@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
+from sciltl.core import display
 from sciltl.core.dfa import DFA
 from sciltl.core.labels import Labeling
 from sciltl.core.model import Model
@@ -49,6 +50,20 @@ class EpisodeResult:
     def as_dict(self) -> dict:
         """The run as plain data (the outcome is a ``str``)."""
         return asdict(self)
+
+    def __repr__(self) -> str:
+        """How the run went, in a few lines (the per-step lists and search roots left out)."""
+        run = "a run" if self.index is None else f"run {self.index}"
+        rows = [("actions", display.names(self.actions, limit=12)),
+                ("observations", display.names(self.observations, limit=12))]
+        if self.binf:
+            rows.append(("max belief", f"{self.binf[0]:.3f} at the start, "
+                                       f"{self.binf[-1]:.3f} at the end"))
+        if self.decision_times:
+            mean = 1e3 * sum(self.decision_times) / len(self.decision_times)
+            rows.append(("time per decision", f"{mean:.2f} ms mean"))
+        return display.text(f"EpisodeResult: {run}, {self.outcome} after "
+                            f"{display.plural(self.steps, 'step')} (seed {self.seed})", rows)
 
 
 def _streams(seed: int, index: int | None) -> tuple[np.random.Generator, int]:

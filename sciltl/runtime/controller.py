@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from sciltl.core import display
 from sciltl.core.dfa import DFA
 from sciltl.core.labels import Labeling
 from sciltl.core.model import Model
@@ -129,3 +130,35 @@ class Controller:
         if not self.done:
             self.engine.advance(a, o, self._x.belief, self._x.q, self.settings.reuse)
         return self.status
+
+    # -- display -----------------------------------------------------------------------------
+    def summary_rows(self) -> list[tuple[str, str]]:
+        """The rows of the short summary: the search settings, where the run is (step, status,
+        DFA state), the belief's most likely states and the last actions and observations."""
+        m, st = self.model, self.settings
+        search = (f"time budget {st.time_budget:g} s" if st.time_budget is not None
+                  else f"sims={st.sims}")
+        rows = [("search", f"{search}, depth={st.depth}, c={st.c:g}, rollout={st.rollout}"),
+                ("step", str(self.steps)),
+                ("status", str(self.status)), ("DFA state", str(self.q))]
+        b = self.belief
+        top = np.argsort(-b.p, kind="stable")[:3]
+        rows.append(("belief", f"{display.plural(int(b.idx.size), 'state')} in its support; "
+                     + ", ".join(f"{m.state_name(int(b.idx[k]))}: {b.p[k]:.3f}" for k in top)))
+        if self._searched:
+            rows.append(("last search", f"root value {self.value:.3f}"))
+        if self.history:
+            rows.append(("history", display.names(
+                (f"{m.actions[a]}/{m.observations[o]}" for a, o in self.history[-8:]),
+                limit=8) + (" (the last 8)" if len(self.history) > 8 else "")))
+        return rows
+
+    def _title(self) -> str:
+        return (f"Controller for {self.model.name!r} "
+                f"(DFA of {display.plural(self.dfa.n_states, 'state')})")
+
+    def __repr__(self) -> str:
+        return display.text(self._title(), self.summary_rows())
+
+    def _repr_html_(self) -> str:
+        return display.to_html(self._title(), self.summary_rows())

@@ -65,7 +65,8 @@ def test_lexer_token_kinds():
 
     from sciltl.tools.lexer import SciltlLexer
 
-    text = "action X { }\npred p := b[s] > 0.5 and P(x' == 1) >= 1;\nspec m := F p U G[<=3] p;"
+    text = ("action X { }\npred p := b[s] > 0.5 and P(x' == 1) >= 1 and max(b[s], 1) > 0;\n"
+            "spec m := F p U G[<=3] p;")
     kinds = {}
     for t, v in SciltlLexer().get_tokens(text):
         kinds.setdefault(v, t)      # the first occurrence of each text
@@ -75,6 +76,7 @@ def test_lexer_token_kinds():
     assert kinds["x'"] in Name.Variable
     assert kinds["F"] in Operator.Word and kinds["U"] in Operator.Word
     assert kinds["G"] in Operator.Word and kinds["and"] in Operator.Word
+    assert kinds["max"] in Name.Function
 
 
 def test_pygments_finds_the_lexer_by_name_and_file_name():
@@ -115,15 +117,13 @@ def test_vscode_extension_files_are_valid_json():
 
 def test_textmate_keywords_are_the_grammar_keywords():
     """The words of the grammar's alternations ``\\b(a|b|...)\\b`` in keyword, storage and
-    operator scopes are exactly the lark grammar's keywords (plus the builtin functions)."""
-    from sciltl.compiler.check.evaluate import BUILTINS
-
+    operator scopes are exactly the lark grammar's keywords."""
     tm = json.loads(TM.read_text(encoding="utf-8"))
     words: set[str] = set()
     for p in _tm_patterns(tm["repository"]):
         words.update(w for group in re.findall(r"\\b\(([A-Za-z|]+)\)", p.get("match", ""))
                      for w in group.split("|") if len(w) > 1)
-    want = GRAMMAR_WORDS | set(BUILTINS)
+    want = GRAMMAR_WORDS
     assert words == want, f"missing: {sorted(want - words)}, extra: {sorted(words - want)}"
 
 

@@ -9,7 +9,7 @@ The token rules follow ``grammar/sciltl.lark``: its keywords are the lists below
 that they match the grammar's), and the single letters ``X F G U R W`` are temporal operators
 only where the grammar reads them so (not followed by a name character), ``b``/``E`` before
 ``[``, ``P``/``did`` before ``(`` and ``T``/``O`` before ``=`` are the builtin belief,
-expectation, probability, action and table forms.
+expectation, probability, action and table forms; any other name before ``(`` is a call.
 """
 from __future__ import annotations
 
@@ -30,8 +30,6 @@ CONSTANTS = ("true", "false")
 WORD_OPERATORS = ("and", "or", "not", "any", "all")
 # Single-letter temporal operators (TEMPORAL, UNTIL, BOUNDED, BOUNDED_U, NEXT_K).
 TEMPORAL = ("X", "F", "G", "U", "R", "W")
-# Functions the checker knows without a `def` (evaluate.BUILTINS).
-BUILTIN_FUNCTIONS = ("min", "max", "abs", "div")
 
 KEYWORDS = DECLARATIONS + MODEL_KEYWORDS + EXPR_KEYWORDS + CONSTANTS + WORD_OPERATORS
 
@@ -69,7 +67,9 @@ class SciltlLexer(RegexLexer):
             (r"(P|did)(?=\s*\()", Name.Builtin),
             (r"[TO](?=\s*=[^=])", Name.Builtin),
             (r"[XFGURW](?![A-Za-z0-9_'])", Operator.Word),
-            (words(BUILTIN_FUNCTIONS, suffix=r"(?=\s*\()"), Name.Builtin),
+            # A call: a def or a builtin (min, max, abs, div, ...); not listed, so that the
+            # lexer need not follow the checker's list of builtins.
+            (_NAME + r"(?=\s*\()", Name.Function),
             (_NAME + "'", Name.Variable),       # x': the next state's value
             (_NAME, Name),
             (r"(\d+\.\d+|\.\d+|\d+)[eE][+-]?\d+", Number.Float),

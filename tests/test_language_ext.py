@@ -134,3 +134,53 @@ def test_mcts_commands_refuse_did_and_name_solve(tmp_path, capsys):
     assert "sciltlc solve" in capsys.readouterr().err
     assert main(["solve", str(f), "--horizon", "4"]) == 0
     assert "value: 0.58" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("pred, tree", [
+    ("abs(P(h == 0) - 0.5) < 0.1",
+     "BAnd(args=(LinAtom(idx=(0,), coef=(1.0,), op='<', c=0.6), "
+     "LinAtom(idx=(0,), coef=(-1.0,), op='<', c=-0.4)))"),
+    ("max(P(h == 0), P(h == 1)) > 0.9",
+     "BOr(args=(LinAtom(idx=(0,), coef=(1.0,), op='>', c=0.9), "
+     "LinAtom(idx=(1,), coef=(1.0,), op='>', c=0.9)))"),
+    ("min(b[0], b[1]) >= 0.2",
+     "BAnd(args=(LinAtom(idx=(0,), coef=(1.0,), op='>=', c=0.2), "
+     "LinAtom(idx=(1,), coef=(1.0,), op='>=', c=0.2)))"),
+    ("1 - max(b[0], b[1]) < 0.3",        # a negated max is a min: b0 > 0.7 or b1 > 0.7
+     "BOr(args=(LinAtom(idx=(0,), coef=(-1.0,), op='<', c=-0.7), "
+     "LinAtom(idx=(1,), coef=(-1.0,), op='<', c=-0.7)))"),
+])
+def test_min_max_abs_of_belief_terms_unfold_into_atoms(pred, tree):
+    c = compile_text(HIDDEN + f"pred q := {pred};\nspec s := F q;")
+    assert repr(c.program.preds["q"].tree) == tree
+
+
+def test_min_max_that_cannot_unfold_is_refused():
+    with pytest.raises(SciltlError, match="does not unfold into atoms"):
+        compile_text(HIDDEN + "pred q := max(b[0], b[1]) + min(b[2], b[3]) > 0.5;\n"
+                              "spec s := F q;")
+
+
+def test_model_arithmetic_pow_exp_sqrt_log():
+    c = compile_text("""const D0 = 2;
+    def eff(d) = pow(2, -d / D0);            // RockSample's sensor: 2^(-d/d0)
+    pomdp m { var h : {good, bad}; var d : 0..4 = 2;
+      action sense { } observations g, b;
+      observe { when h == good => {eff(d): g, 1 - eff(d): b};
+                otherwise => {eff(d): b, 1 - eff(d): g}; } }
+    pred q := P(h == good) > 0.6 & sqrt(4) == 2 & log(exp(1.5)) > 1.49;
+    spec s := F q;""")
+    m = c.program.model
+    assert m.O[0, 2, 0] == pytest.approx(0.5)           # state (good, d=2): 2^(-2/2)
+    for bad, msg in [("sqrt(-1)", "`sqrt` of a negative"), ("log(0)", "`log` of a number"),
+                     ("pow(0, -1)", "divides by zero"), ("pow(2, 3, 4)", "takes 2 arguments")]:
+        with pytest.raises(SciltlError, match=msg):
+            compile_text(HIDDEN + f"const X = {bad};\npred q := P(h == 0) > 0.5;\n"
+                                  "spec s := F q;")
+
+
+def test_parametrised_predicates_keep_their_spelling():
+    c = compile_text(HIDDEN + "pred found(k) := P(h == k) > 0.9;\n"
+                              "spec s := !found(1) U found(2);", backend="native")
+    assert c.dfa.props == ("found(1)", "found(2)")
+    assert c.accepts([set(), {"found(2)"}]) and not c.accepts([{"found(1)"}, {"found(2)"}])

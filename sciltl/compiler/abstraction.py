@@ -16,7 +16,7 @@ from sciltl.compiler.check.predicates import ActionPred, BConst, BeliefPred, ban
 # A name the user gave (a predicate, or a def's parameter standing for one) is kept as the
 # proposition's name. Both backends accept any string here: MONA sees p<i> (mona._name), the native
 # backend indices, Storm its own labels (verify.storm.label_names).
-_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+_IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\([^()]*\))?\Z")   # also a call: found(2)
 
 
 @dataclass(frozen=True)

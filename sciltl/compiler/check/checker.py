@@ -182,6 +182,12 @@ class Checker:
             tables: dict[type, dict[str, Any]] = {
                 A.ConstDecl: consts, A.DefDecl: defs, A.PredDecl: preds, A.SpecDecl: specs,
                 A.PomdpDecl: {}}
+            if isinstance(d, A.PredDecl) and d.params is not None:
+                # A parametrised predicate is expanded where it is called, as a def is; its
+                # calls keep their spelling (`found(2)`) as proposition names.
+                defs[name] = A.DefDecl(name, d.params, d.body, span=d.span,
+                                       name_span=d.name_span)
+                continue
             tables[type(d)][name] = d
         for d in defs.values():
             if len(set(d.params)) != len(d.params):

@@ -14,8 +14,8 @@ from typing import Any, Callable, Mapping, Optional
 
 import numpy as np
 
-from sciltl.compiler.check.predicates import (ActionPred, BConst, BeliefPred, ExtAtom, LinAtom,
-                                              band, bor)
+from sciltl.compiler.check.predicates import (ActionPred, BConst, BeliefPred, BTree, ExtAtom,
+                                              LinAtom, band, bor)
 from sciltl.compiler.syntax import ast as A
 from sciltl.core import ltl
 from sciltl.core.labels import holds
@@ -28,10 +28,70 @@ from sciltl.errors import Diagnostic, SciltlError, Span
 MAX_EXPANSION = 50_000
 MAX_CALL_DEPTH = 64
 MAX_BOUND = 10_000        # the largest k of F[<=k], G[<=k], U[<=k] and X[k]
-BUILTINS = ("min", "max", "abs", "div")
+BUILTINS = ("min", "max", "abs", "div", "pow", "exp", "sqrt", "log")
 
 
 _IDENT = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+def _pw_size(v: V) -> int:
+    """The number of states of a belief term (a linear form, or a min/max of them)."""
+    while v.kind == "pw":
+        v = v.data[1][0]
+    return int(v.data.p.shape[0])
+
+
+def _pw_scale(v: V, k: float) -> V:
+    """``k·v``; a negative ``k`` turns a max into a min and back."""
+    if v.kind == "lin":
+        return V("lin", LinForm(v.data.p * k, v.data.const * k))
+    if v.kind in ("int", "real"):
+        return V("real", v.data * k)
+    kind, args = v.data
+    if k < 0:
+        kind = "min" if kind == "max" else "max"
+    return V("pw", (kind, [_pw_scale(a, k) for a in args]))
+
+
+def _pw_add(a: V, b: V, n: int) -> V | None:
+    """``a + b`` of belief terms and constants, pushed inside max/min (``max(x, y) + z`` is
+    ``max(x + z, y + z)``); None for a max plus a min, which does not unfold."""
+    if a.kind in ("int", "real"):
+        a = V("lin", LinForm(np.zeros(n), float(a.data)))
+    if b.kind in ("int", "real"):
+        b = V("lin", LinForm(np.zeros(n), float(b.data)))
+    if a.kind == "lin" and b.kind == "lin":
+        return V("lin", LinForm(a.data.p + b.data.p, a.data.const + b.data.const))
+    if a.kind == "lin":
+        a, b = b, a
+    kind, args = a.data
+    if b.kind == "pw" and b.data[0] != kind:
+        return None
+    others = b.data[1] if b.kind == "pw" else [b]
+    out = []
+    for x in args:
+        for y in others:
+            s = _pw_add(x, y, n)
+            if s is None:
+                return None
+            out.append(s)
+    return V("pw", (kind, out))
+
+
+def _pw_atoms(v: V, op: str) -> BTree:
+    """``v op 0`` as a tree of linear atoms: ``max(...) > 0`` is an or, ``max(...) < 0`` an and
+    (dually for min)."""
+    if v.kind == "lin":
+        lf: LinForm = v.data
+        idx = np.flatnonzero(lf.p)
+        if not idx.size:
+            return BConst(bool(holds(op, lf.const, 0.0)))
+        return LinAtom(tuple(int(i) for i in idx), tuple(float(x) for x in lf.p[idx]), op,
+                       float(-lf.const))
+    kind, args = v.data
+    upward = op in (">", ">=")
+    parts = [_pw_atoms(a, op) for a in args]
+    return bor(*parts) if (kind == "max") == upward else band(*parts)
 
 
 def _suggest(close: list[str]) -> str:
@@ -138,7 +198,8 @@ class Evaluator:
                 "sym": "an enumeration value", "obs": "an observation", "tuple": "a tuple",
                 "state": "a state", "lin": "a linear belief term", "bpred": "a belief predicate",
                 "ltl": "a temporal formula",
-                "cond": "a conditional probability P(... given ...)"}[v.kind]
+                "cond": "a conditional probability P(... given ...)",
+                "pw": "a min/max/abs of belief terms"}[v.kind]
 
     def expect(self, v: V, kinds: tuple[str, ...], node: A.Node, what: str) -> V:
         if v.kind not in kinds:
@@ -242,8 +303,8 @@ class Evaluator:
             return self._temporal(e, sc)
         v = self.ev(e.arg, sc)
         if e.op == "-":
-            if v.kind == "lin":
-                return V("lin", LinForm(-v.data.p, -v.data.const))
+            if v.kind in ("lin", "pw"):
+                return _pw_scale(v, -1.0)
             self.expect(v, ("int", "real"), e.arg, "the operand of `-`")
             return V(v.kind, -v.data)
         if e.op != "!":
@@ -266,6 +327,8 @@ class Evaluator:
         if op in ("&", "|", "->", "<->"):
             return self._logic(e, sc)
         a, b = self.ev(e.left, sc), self.ev(e.right, sc)
+        if a.kind == "pw" or b.kind == "pw":
+            return self._pw_arith(op, a, b, e)
         if a.kind == "lin" or b.kind == "lin":
             return self._lin_arith(op, a, b, e)
         self.expect(a, ("int", "real"), e.left, f"the left operand of `{op}`")
@@ -339,6 +402,8 @@ class Evaluator:
     def _cmp(self, op: str, a: V, b: V, na: A.Expr, nb: A.Expr, e: A.Compare, sc: Scope) -> V:
         if a.kind == "cond" or b.kind == "cond":
             return self._conditional(op, a, b, na, nb, e)
+        if a.kind == "pw" or b.kind == "pw":
+            return self._pw_compare(op, a, b, e)
         if a.kind == "lin" or b.kind == "lin":
             return self._atom(op, a, b, na, nb, e, sc)
         if a.kind in ("int", "real") and b.kind in ("int", "real"):
@@ -540,6 +605,10 @@ class Evaluator:
     def _Call(self, e: A.Call, sc: Scope) -> V:
         if e.fn in BUILTINS and e.fn not in sc.defs:
             args = [self.ev(x, sc) for x in e.args]
+            if e.fn in ("min", "max", "abs") and any(a.kind in ("lin", "pw") for a in args):
+                return self._pw_call(e, args)
+            if e.fn in ("pow", "exp", "sqrt", "log"):
+                return self._math(e, args)
             for x, n in zip(args, e.args):
                 self.expect(x, ("int", "real"), n, f"an argument of `{e.fn}`")
             if e.fn == "div":
@@ -577,6 +646,109 @@ class Evaluator:
         bound = {p: self.ev(x, sc) for p, x in zip(d.params, e.args)}
         inner = replace(sc, locals=bound, depth=sc.depth + 1, calls=sc.calls + (d.name,))
         return self.ev(d.body, inner)
+
+    # ---- min, max and abs of belief terms: unfolded into atoms where compared ---------------
+    def _pw_call(self, e: A.Call, args: list[V]) -> V:
+        """``min``/``max``/``abs`` over belief terms, kept whole until a comparison unfolds it:
+        ``max(L1, L2) > c`` is ``L1 > c | L2 > c``, ``abs(L) < c`` is ``L < c & -L < c``."""
+        ref = next(a for a in args if a.kind in ("lin", "pw"))
+        n = _pw_size(ref)
+        terms = []
+        for a, node in zip(args, e.args):
+            if a.kind in ("int", "real") and np.ndim(a.data) == 0:
+                terms.append(V("lin", LinForm(np.zeros(n), float(a.data))))
+            elif a.kind in ("lin", "pw"):
+                terms.append(a)
+            else:
+                raise self.err(f"an argument of `{e.fn}` over belief terms must be a belief term "
+                               f"or a constant, not {self.kind_name(a)}", node)
+        if e.fn == "abs":
+            if len(terms) != 1:
+                raise self.err(f"`abs` takes 1 argument, not {len(terms)}", e)
+            return V("pw", ("max", [terms[0], _pw_scale(terms[0], -1.0)]))
+        if not terms:
+            raise self.err(f"`{e.fn}` needs at least one argument", e)
+        return V("pw", (e.fn, terms)) if len(terms) > 1 else terms[0]
+
+    def _pw_arith(self, op: str, a: V, b: V, e: A.Binary) -> V:
+        for v, side in ((a, e.left), (b, e.right)):
+            if v.kind not in ("lin", "pw", "int", "real") or (
+                    v.kind in ("int", "real") and np.ndim(v.data) != 0):
+                raise self.err(f"`{op}` on a min/max/abs of belief terms needs a constant or a "
+                               f"belief term, not {self.kind_name(v)}", side)
+        if op == "*" and (a.kind in ("int", "real") or b.kind in ("int", "real")):
+            k, v = (float(a.data), b) if a.kind in ("int", "real") else (float(b.data), a)
+            return _pw_scale(v, k)
+        if op == "/" and b.kind in ("int", "real"):
+            if float(b.data) == 0:
+                raise self.err("division by zero", e)
+            return _pw_scale(a, 1.0 / float(b.data))
+        if op in ("+", "-"):
+            rhs = b if op == "+" else _pw_scale(b, -1.0) if b.kind in ("lin", "pw") else \
+                V(b.kind, -b.data)
+            out = _pw_add(a, rhs, _pw_size(a if a.kind in ("lin", "pw") else b))
+            if out is not None:
+                return out
+            raise self.err("the sum of a max and a min of belief terms does not unfold into "
+                           "atoms: write the comparison so that only maxima (or only minima) "
+                           "are added", e)
+        raise self.err(f"`{op}` on a min/max/abs of belief terms is not linear in the belief",
+                       e)
+
+    def _pw_compare(self, op: str, a: V, b: V, e: A.Compare) -> V:
+        if op in ("==", "!="):
+            raise self.err(f"`{op}` between belief terms is not an atom: use one of > >= < <=",
+                           e)
+        for v, side in ((a, e), (b, e)):
+            if v.kind not in ("lin", "pw", "int", "real"):
+                raise self.err(f"`{op}` compares a belief term with a number or another belief "
+                               f"term, not with {self.kind_name(v)}", side)
+        n = _pw_size(a if a.kind in ("lin", "pw") else b)
+        rhs = _pw_scale(b, -1.0) if b.kind in ("lin", "pw") else \
+            V("lin", LinForm(np.zeros(n), -float(b.data)))
+        diff = _pw_add(a if a.kind in ("lin", "pw") else
+                       V("lin", LinForm(np.zeros(n), float(a.data))), rhs, n)
+        if diff is None:
+            raise self.err("this comparison of a max with a min of belief terms does not unfold "
+                           "into atoms", e)
+        return V("bpred", _pw_atoms(diff, op))
+
+    def _math(self, e: A.Call, args: list[V]) -> V:
+        """``pow``, ``exp``, ``sqrt``, ``log`` on numbers (constants or state expressions)."""
+        for x, n in zip(args, e.args):
+            self.expect(x, ("int", "real"), n, f"an argument of `{e.fn}`")
+        want = 2 if e.fn == "pow" else 1
+        if len(args) != want:
+            raise self.err(f"`{e.fn}` takes {want} argument{'s' if want > 1 else ''}, not "
+                           f"{len(args)}", e)
+        x = np.asarray(args[0].data, dtype=np.float64)
+        with np.errstate(all="ignore"):
+            if e.fn == "pow":
+                y = np.asarray(args[1].data, dtype=np.float64)
+                if np.any((x == 0) & (y < 0)):
+                    raise self.err("`pow(0, y)` with y < 0 divides by zero", e)
+                if np.any((x < 0) & (y != np.round(y))):
+                    raise self.err("`pow(x, y)` of a negative x needs a whole y", e)
+                if args[0].kind == args[1].kind == "int" and np.all(y >= 0):
+                    r = np.power(np.asarray(args[0].data, dtype=np.int64),
+                                 np.asarray(args[1].data, dtype=np.int64))
+                    if np.all(np.abs(x) ** y < 2**62):
+                        return V("int", r)
+                    raise self.err("integer `pow` overflows", e)
+                out = np.power(x, y)
+            elif e.fn == "exp":
+                out = np.exp(x)
+            elif e.fn == "sqrt":
+                if np.any(x < 0):
+                    raise self.err("`sqrt` of a negative number", e)
+                out = np.sqrt(x)
+            else:
+                if np.any(x <= 0):
+                    raise self.err("`log` of a number that is not positive", e)
+                out = np.log(x)
+        if not np.all(np.isfinite(out)):
+            raise self.err("arithmetic overflow", e)
+        return V("real", out if np.ndim(out) else np.float64(out))
 
     # ---- belief terms -------------------------------------------------------------------------
     def _need_belief(self, e: A.Node, sc: Scope, what: str) -> ModelView:

@@ -323,6 +323,7 @@ class PredDecl(Node):
     name: str
     body: Expr
     name_span: Optional[Span] = _span()
+    params: Optional[tuple[str, ...]] = None   # ``pred found(k) := ...``: called as found(2)
 
 
 @dataclass(frozen=True)

@@ -103,7 +103,9 @@ class _Build(Transformer):
         return A.ModelRef(str(ch[0])[1:-1], span=self._s(meta))
 
     def pred_decl(self, meta, ch):
-        return A.PredDecl(str(ch[0]), ch[1], span=self._s(meta), name_span=self._t(ch[0]))
+        params = tuple(ch[1]) if ch[1] is not None else None
+        return A.PredDecl(str(ch[0]), ch[2], span=self._s(meta), name_span=self._t(ch[0]),
+                          params=params)
 
     def spec_decl(self, meta, ch):
         return A.SpecDecl(str(ch[0]), ch[1], span=self._s(meta), name_span=self._t(ch[0]))

@@ -169,7 +169,8 @@ def print_program(p: A.Program) -> str:
         elif isinstance(d, A.ModelRef):
             out.append(f'model "{d.path}";')
         elif isinstance(d, A.PredDecl):
-            out.append(f"pred {d.name} := {expr(d.body)};")
+            ps = f"({', '.join(d.params)})" if d.params is not None else ""
+            out.append(f"pred {d.name}{ps} := {expr(d.body)};")
         elif isinstance(d, A.SpecDecl):
             out.append(f"spec {d.name} := {expr(d.body)};")
         elif isinstance(d, A.PomdpDecl):

@@ -22,7 +22,9 @@ fi
 
 python3 -m venv .venv
 .venv/bin/python -m pip install -q --upgrade pip
-.venv/bin/python -m pip install -q '.[test,plot,cluster,lsp,docs]'
+# Editable: the venv runs what this checkout holds, so tests, tools and benchmarks started from
+# any folder never run a copy made at setup time (a plain install froze one into site-packages).
+.venv/bin/python -m pip install -q -e '.[test,plot,cluster,lsp,docs]'
 # Storm is the outside oracle of the solver tests; without it they skip, saying so.
 .venv/bin/python -m pip install -q 'stormpy>=1.9' \
   || echo "setup: stormpy could not be installed; the Storm agreement tests will be skipped" >&2

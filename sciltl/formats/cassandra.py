@@ -164,7 +164,9 @@ class _Parser:
         if (tok is not None and _INT.match(tok)
                 and (self.i + 1 >= self.n or self._keyword_at(self.i + 1))):
             if len(tok.lstrip("0")) > MAX_COUNT_DIGITS:   # before int(): 5,000 digits raise
-                raise self.err(f"{len(tok):,}-digit count of {kind}: too large for any limit")
+                most = _MOST[kind]
+                raise self.err(f"the header declares a {len(tok):,}-digit number of {kind}, more "
+                               f"than the limit of {most[0]:,} ({most[1]})")
             n = int(tok)
             if n < 1:
                 raise self.err(f"a model needs at least one {kind[:-1]}, the header says {n}")

@@ -24,8 +24,9 @@ from sciltl.errors import Diagnostic, SciltlError, Span
 # Cases one top-level expression may expand to: def calls and quantifier cases, counted
 # together as they are expanded, so doubling defs (2**40 calls from 1.3 KB) and nested
 # quantifiers (the product of their ranges) stop at the limit instead of running for ever.
-# A case costs 25-125 us (an atom over the belief), so the limit keeps the worst under ~6 s.
-MAX_EXPANSION = 50_000
+# A case costs 100-600 us (an atom over the belief; a loaded 2-core machine is the slow end),
+# so the limit keeps the worst expression within ~6 s.
+MAX_EXPANSION = 10_000
 MAX_CALL_DEPTH = 64
 MAX_BOUND = 10_000        # the largest k of F[<=k], G[<=k], U[<=k] and X[k]
 BUILTINS = ("min", "max", "abs", "div", "pow", "exp", "sqrt", "log")

@@ -63,7 +63,8 @@ CASES = {
         + b", ".join(f"o{i}".encode() for i in range(20)) + b"; observe { otherwise => o0; } }\n"
         b"pred p := P(x == 0) > 0.5;\nspec s := F p;\n", r"MAX_TABLE_ENTRIES"),
     # -- numbers --------------------------------------------------------------------------------
-    "pomdp count of 5000 digits": ("pomdp", pomdp("9" * 5000, 1, 1), r"5,000-digit number of states.*MAX_STATES"),
+    "pomdp count of 5000 digits": (
+        "pomdp", pomdp("9" * 5000, 1, 1), r"5,000-digit number of states.*MAX_STATES"),
     "pomdp index of 5000 digits": (
         "pomdp", pomdp(2, 1, 1, "T: 0 : " + "9" * 5000 + " : 0 1\n"), r"index 9+ is out of"),
     "pomdp full-width count": ("pomdp", pomdp("\uff12", 1, 1), r"expected a name"),

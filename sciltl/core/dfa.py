@@ -270,12 +270,14 @@ def find_trap(delta: np.ndarray, accepting: np.ndarray) -> int:
     return int(dead[0]) if dead.size == 1 else -1
 
 
-def canonical_order(delta: np.ndarray, init: int) -> np.ndarray:
+def canonical_order(delta: np.ndarray, init: int, deadline: float | None = None) -> np.ndarray:
     """The reachable states in BFS order from ``init``, letters taken in increasing order."""
     order = [init]
     pos = {init: 0}
     i = 0
     while i < len(order):
+        if not i & 63:      # a row can have 2**20 letters: a thousand rows take seconds
+            check_deadline(deadline)
         # Targets in order of their first letter (dict keeps insertion order): the BFS order.
         for t in dict.fromkeys(delta[order[i]].tolist()):
             if t not in pos:
@@ -302,6 +304,30 @@ def check_deadline(deadline: float | None) -> None:
         raise SciltlError("the DFA construction exceeded its timeout (raise --timeout)")
 
 
+# Entries of one slice of the signature matrix in a refinement round (64 MiB of int64): a wide
+# alphabet is refined a slice of letters at a time, so memory stays bounded and the deadline is
+# checked between slices, not only between rounds.
+_REFINE_ENTRIES = 1 << 23
+
+
+def _refine(block: np.ndarray, d: np.ndarray, deadline: float | None) -> np.ndarray:
+    """One round of Moore's refinement: states grouped by their block and the blocks of their
+    successors on every letter (group ids in the order of ``np.unique``).
+
+    Refining by the letters slice by slice gives the same groups as refining by the whole row
+    at once: states agree on every slice iff they agree on the row."""
+    n, n_letters = d.shape
+    width = max(1, _REFINE_ENTRIES // max(n, 1))
+    cur = block
+    for j in range(0, n_letters, width):
+        if j:
+            check_deadline(deadline)
+        sig = np.concatenate([cur[:, None], block[d[:, j:j + width]]], axis=1)
+        _, inv = np.unique(sig, axis=0, return_inverse=True)
+        cur = inv.ravel()
+    return cur
+
+
 def minimize_arrays(delta: np.ndarray, accepting: np.ndarray, init: int,
                     deadline: float | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Minimize a complete DFA (Moore's partition refinement, vectorized over letters).
@@ -311,15 +337,13 @@ def minimize_arrays(delta: np.ndarray, accepting: np.ndarray, init: int,
     out identical."""
     delta = np.asarray(delta)
     accepting = np.asarray(accepting, dtype=bool)
-    keep = canonical_order(delta, init)
+    keep = canonical_order(delta, init, deadline)
     d, acc = renumber(delta, accepting, keep)
     block = acc.astype(np.int64)
     n_blocks = len(np.unique(block))
     while True:
         check_deadline(deadline)
-        sig = np.concatenate([block[:, None], block[d]], axis=1)
-        _, inv = np.unique(sig, axis=0, return_inverse=True)
-        inv = inv.ravel()
+        inv = _refine(block, d, deadline)
         k = int(inv.max()) + 1 if inv.size else 0
         block = inv
         if k == n_blocks:
@@ -330,7 +354,7 @@ def minimize_arrays(delta: np.ndarray, accepting: np.ndarray, init: int,
     rep[block[::-1]] = np.arange(block.size)[::-1]
     qd = block[d[rep]]
     qacc = acc[rep]
-    order = canonical_order(qd, int(block[0]))
+    order = canonical_order(qd, int(block[0]), deadline)
     return renumber(qd, qacc, order)
 
 

@@ -117,12 +117,13 @@ def test_run_reads_observations_and_rejects_unknown_ones(monkeypatch, capsys):
     assert "unknown observation `meow`" in capsys.readouterr().err
 
 
-# One action, and the spec's trap right after it: ``one`` becomes true before ``zero & one``.
+# One action, and the spec's trap right after it: ``one`` becomes true before ``zero & X zero``.
+# (Not ``zero & one``: no belief makes both true, so that spec is violated at step 0.)
 DOOMED = """pomdp m { var x : 0..1 = 0; action go { x' = 1; } observations o;
   observe { otherwise => o; } }
 pred zero := P(x == 0) >= 1;
 pred one := P(x == 1) >= 1;
-spec s := !one U (zero & one);
+spec s := !one U (zero & X zero);
 """
 
 

@@ -25,16 +25,17 @@ def _domain_text(dom: tuple) -> str:
 
 
 def initial_verdict(prog: CheckedProgram, spec: str, backend: str = "auto",
-                    timeout: float = 30.0, eps: float = 1e-9) -> tuple[str | None, int]:
+                    timeout: float = 30.0, eps: float = 1e-9) -> tuple[str | None, int, int]:
     """Whether the initial belief already decides ``spec`` (``accepted``/``violated`` at step 0,
-    else None), and the size of its DFA."""
-    c = compile_program(prog, spec, backend, timeout)
+    else None), the size of its DFA and how many letters were pruned as impossible."""
+    c = compile_program(prog, spec, backend, timeout, eps)
     cl = compile_labeling(lower(c.abstraction, eps=eps), prog.model.n_states)
     x0 = initial_state(prog.model, cl, c.dfa)
-    return (str(x0.status) if x0.status in (ACCEPTED, VIOLATED) else None), c.dfa.n_states
+    return ((str(x0.status) if x0.status in (ACCEPTED, VIOLATED) else None), c.dfa.n_states,
+            c.pruned)
 
 
-def summary(prog: CheckedProgram, dfa: dict[str, tuple[str | None, int]] | None = None
+def summary(prog: CheckedProgram, dfa: dict[str, tuple[str | None, int, int]] | None = None
             ) -> dict[str, Any]:
     """The check summary as plain data (printed as text or JSON); ``dfa`` gives each spec's
     ``initial_verdict`` when the DFAs were built."""
@@ -51,7 +52,7 @@ def summary(prog: CheckedProgram, dfa: dict[str, tuple[str | None, int]] | None 
                  "propositions": [{"name": p, "predicate": q.text}
                                   for p, q in zip(ab.props, ab.preds)]}
         if dfa is not None and n in dfa:
-            entry["initially"], entry["dfa_states"] = dfa[n]
+            entry["initially"], entry["dfa_states"], entry["pruned_letters"] = dfa[n]
         specs.append(entry)
     return {"file": prog.file, "model": {"name": m.name, "variables": variables,
                                           "states": m.n_states, "actions": list(m.actions),
@@ -62,7 +63,7 @@ def summary(prog: CheckedProgram, dfa: dict[str, tuple[str | None, int]] | None 
             "warnings": [f"spec `{n}` is already "
                          f"{'satisfied' if v == ACCEPTED else 'violated'} by the initial belief "
                          f"(at step 0): no action can change that"
-                         for n, (v, _) in (dfa or {}).items() if v is not None]}
+                         for n, (v, _, _) in (dfa or {}).items() if v is not None]}
 
 
 def _n(k: int, word: str) -> str:
@@ -97,6 +98,8 @@ def _print_summary(d: dict[str, Any]) -> None:
             props = ", ".join(p["name"] for p in s["propositions"])
             n = len(s["propositions"])
             size = f"; DFA of {_n(s['dfa_states'], 'state')}" if "dfa_states" in s else ""
+            if s.get("pruned_letters"):
+                size += f" ({s['pruned_letters']} impossible letters pruned)"
             print(f"  {s['name']}: co-safe; NNF: {s['nnf']}{size}")
             print(f"    {n} proposition{'s' if n != 1 else ''}: {props or '(none)'}")
             for p in s["propositions"]:

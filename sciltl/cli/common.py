@@ -169,7 +169,7 @@ def add_compile(p: argparse.ArgumentParser, spec: bool = True) -> None:
 def compile_spec(args: argparse.Namespace) -> tuple[CompiledSpec, Labeling]:
     """The checked model, the spec's DFA and its labels."""
     c = compile_file(args.file, args.spec, parse_sets(args.set), args.backend, args.model,
-                     timeout=args.timeout)
+                     timeout=args.timeout, eps=args.eps)
     return c, lower(c.abstraction, eps=args.eps)
 
 
@@ -185,9 +185,16 @@ def planner_spec(args: argparse.Namespace) -> tuple[CompiledSpec, Labeling]:
 
 
 def settings_of(args: argparse.Namespace) -> MCTSSettings:
-    """The search settings the planner options give."""
+    """The search settings the planner options give. ``--rollout uniform --init none`` is the
+    paper's Algorithm 1 exactly: its search depth stays ``--depth`` near the horizon too,
+    unless ``--horizon-depth on`` says otherwise."""
+    hd = args.horizon_depth
+    if hd is None:
+        hd = not (args.rollout == "uniform" and args.init == "none")
     return MCTSSettings(sims=args.sims, depth=args.depth, c=args.c, rollout=args.rollout,
-                        reuse=args.reuse, time_budget=args.time_budget)
+                        reuse=args.reuse, time_budget=args.time_budget, init=args.init,
+                        n_init=args.n_init, horizon_depth=hd == "on" if isinstance(hd, str)
+                        else bool(hd))
 
 
 class Terminated(Exception):
@@ -215,8 +222,18 @@ def add_planner(p: argparse.ArgumentParser) -> None:
                    help="d_max: the search and rollout depth")
     p.add_argument("--c", type=float_range(0.0), default=1.0,
                    help="the UCB1 exploration constant (>= 0)")
-    p.add_argument("--rollout", choices=["uniform", "greedy"], default="uniform",
-                   help="rollout policy: uniform (the paper's) or greedy (toward acceptance)")
+    d = MCTSSettings()
+    p.add_argument("--rollout", choices=["uniform", "greedy", "lookahead"], default=d.rollout,
+                   help="rollout policy: uniform (the paper's), greedy (toward acceptance) or "
+                        "lookahead (the spec-guided one-step lookahead; the default)")
+    p.add_argument("--init", choices=["none", "lookahead"], default=d.init,
+                   help="node initialisation: none (the paper's Algorithm 1) or lookahead "
+                        "(a spec-guided prior; the default)")
+    p.add_argument("--n-init", type=int, default=d.n_init, metavar="N",
+                   help="pseudo-visits of the lookahead prior per action")
+    p.add_argument("--horizon-depth", choices=["on", "off"], default=None,
+                   help="at step t search at most HORIZON - t actions ahead (default: on, "
+                        "off for --rollout uniform --init none)")
     p.add_argument("--reuse", action="store_true",
                    help="keep the subtree between real steps (default: off)")
     p.add_argument("--seed", type=seed_int, default=0, help="the seed of every random draw")

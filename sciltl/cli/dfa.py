@@ -15,7 +15,11 @@ def cmd_dfa(args: argparse.Namespace) -> int:
     check_output(args.svg, "--svg")
     check_output(args.png, "--png")
     c = compile_file(args.file, args.spec, parse_sets(args.set), args.backend, args.model,
-                     timeout=args.timeout)
+                     timeout=args.timeout, eps=args.eps)
+    if c.pruned:
+        print(f"sciltlc: note: {c.pruned} of {c.dfa.n_letters} letters can never happen on a "
+              f"belief of this model; they are don't-cares in the DFA and its drawing",
+              file=sys.stderr)
     legend = c.legend()
     did = False
     if args.svg:
@@ -28,6 +32,7 @@ def cmd_dfa(args: argparse.Namespace) -> int:
         d = render.to_json(c.dfa, legend)
         d["spec"] = c.name
         d["backend"] = c.backend
+        d["pruned_letters"] = list(c.dfa.dont_care)
         json.dump(d, sys.stdout, indent=2)
         print()
         did = True

@@ -17,6 +17,9 @@ import numpy as np
 from sciltl.compiler.abstraction import Abstraction, abstract
 from sciltl.compiler.automata import build_dfa, resolve_backend
 from sciltl.compiler.check.checker import CheckedProgram, Spec, check_file, check_text
+from sciltl.compiler.labeling import lower
+from sciltl.compiler.prune import impossible_letters, prune
+from sciltl.core.labels import DEFAULT_EPS
 from sciltl.core import display, drawing
 from sciltl.core.dfa import DFA, MAX_DRAWN_PROPS, MAX_DRAWN_STATES
 from sciltl.core.ltl import to_text
@@ -32,6 +35,7 @@ class CompiledSpec:
     abstraction: Abstraction
     dfa: DFA
     backend: str
+    pruned: int = 0          # letters no belief produces, made don't-cares (compiler.prune)
 
     @property
     def name(self) -> str:
@@ -120,23 +124,31 @@ def _first_spec(program: CheckedProgram) -> str:
 
 
 def compile_program(program: CheckedProgram, spec: Optional[str] = None, backend: str = "auto",
-                    timeout: float = 30.0) -> CompiledSpec:
-    """Abstract a checked spec and build its minimal DFA."""
+                    timeout: float = 30.0, eps: float = DEFAULT_EPS,
+                    prune_letters: bool = True) -> CompiledSpec:
+    """Abstract a checked spec and build its minimal DFA; with ``prune_letters`` the letters no
+    belief of the model can produce become don't-cares (``sciltl.compiler.prune``; sound for
+    tolerances up to ``max(eps, PRUNE_EPS)``), which never makes the DFA larger."""
     s = select_spec(program, spec)
     ab = abstract(s.nnf)
     chosen = resolve_backend(backend)
     # The runtime labels beliefs in the abstraction's order; the DFA must read letters so.
     dfa = build_dfa(ab.formula, backend=chosen, timeout=timeout).with_props(ab.props)
-    return CompiledSpec(program, s, ab, dfa, chosen)
+    pruned = 0
+    if prune_letters:
+        bad = impossible_letters(lower(ab, eps), program.model.n_states, eps)
+        dfa = prune(dfa, bad)
+        pruned = len(bad)
+    return CompiledSpec(program, s, ab, dfa, chosen, pruned)
 
 
 def compile_file(path: str | Path, spec: Optional[str] = None, sets: dict[str, str] | None = None,
                  backend: str = "auto", model_path: str | None = None,
-                 timeout: float = 30.0) -> CompiledSpec:
+                 timeout: float = 30.0, eps: float = DEFAULT_EPS) -> CompiledSpec:
     """Check a .sciltl file and compile one of its specs (the first by default) to a DFA."""
     # Only the selected spec must be good: another spec's errors do not block this one.
     return compile_program(check_file(path, sets, model_path, all_specs=False), spec, backend,
-                           timeout)
+                           timeout, eps)
 
 
 def compile_text(text: str, spec: Optional[str] = None, file: str = "<input>",

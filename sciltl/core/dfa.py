@@ -51,6 +51,14 @@ class DFA:
     init: int
     accepting: np.ndarray      # bool, shape (n_states,)
     trap: int = -1
+    # Letters no belief can produce (``sciltl.compiler.prune``): their transitions are free
+    # choices, and the drawing leaves them out of its guards. Not part of the language compared.
+    dont_care: tuple[int, ...] = field(default=(), compare=False)
+
+    def with_dont_care(self, letters: Sequence[int]) -> "DFA":
+        """The same automaton, recording ``letters`` as impossible (don't-cares)."""
+        return DFA(self.props, self.delta, self.init, self.accepting, self.trap,
+                   tuple(sorted(int(m) for m in letters)))
 
     @property
     def n_states(self) -> int:

@@ -57,13 +57,16 @@ def _covers(cube: Cube, m: int) -> bool:
     return m & cube[0] == cube[1]
 
 
-def guard_cubes(letters: Iterable[int], n_props: int) -> list[Cube]:
-    """A small set of cubes whose union is exactly ``letters``: essential primes, then greedily
-    the prime covering most of what is left (fewest literals on ties)."""
+def guard_cubes(letters: Iterable[int], n_props: int, dont_care: Iterable[int] = ()
+                ) -> list[Cube]:
+    """A small set of cubes whose union covers ``letters`` and nothing else but don't-cares:
+    essential primes, then greedily the prime covering most of what is left (fewest literals on
+    ties)."""
     todo = set(int(m) for m in letters)
-    if len(todo) == 1 << n_props:
+    dc = set(int(m) for m in dont_care) - todo
+    if len(todo) + len(dc) == 1 << n_props:
         return [(0, 0)]
-    primes = prime_implicants(todo, n_props)
+    primes = prime_implicants(todo | dc, n_props)
     chosen: list[Cube] = []
     for m in sorted(todo):
         cov = [p for p in primes if _covers(p, m)]
@@ -84,22 +87,29 @@ def cube_text(cube: Cube, props: tuple[str, ...]) -> str:
     return " & ".join(lits) if lits else "true"
 
 
-def guard_text(letters: Iterable[int], props: tuple[str, ...]) -> str:
-    """A readable guard for a set of letter indices, e.g. ``located & !landed | landed``."""
+def guard_text(letters: Iterable[int], props: tuple[str, ...], dont_care: Iterable[int] = ()
+               ) -> str:
+    """A readable guard for a set of letter indices, e.g. ``located & !landed | landed``
+    (simplified using the ``dont_care`` letters, which never occur)."""
     letters = list(letters)
     if not letters:
         return "false"
-    cubes = guard_cubes(letters, len(props))
+    cubes = guard_cubes(letters, len(props), dont_care)
     return " | ".join(cube_text(c, props) for c in cubes)
 
 
 def edges(dfa: Automaton) -> list[tuple[int, int, list[int]]]:
-    """``(source, target, letters)`` per edge, sources and targets in state order."""
+    """``(source, target, letters)`` per edge, sources and targets in state order; letters the
+    DFA records as impossible (``dont_care``) are left out, and an edge with no other is not
+    drawn."""
     out = []
+    dc = set(getattr(dfa, "dont_care", ()))
     for q in range(dfa.n_states):
         row = dfa.delta[q]
         for t in np.unique(row).tolist():
-            out.append((q, t, np.nonzero(row == t)[0].tolist()))
+            letters = [m for m in np.nonzero(row == t)[0].tolist() if m not in dc]
+            if letters:
+                out.append((q, t, letters))
     return out
 
 
@@ -138,7 +148,7 @@ def to_dot(dfa: Automaton, legend: dict[str, str] | None = None, name: str = "df
                       'color="grey45"', 'fontcolor="grey35"']
         lines.append(f"  q{q} [{', '.join(attrs)}];")
     for q, t, letters in edges(dfa):
-        attrs = [f"label={_q(guard_text(letters, dfa.props))}"]
+        attrs = [f"label={_q(guard_text(letters, dfa.props, getattr(dfa, 'dont_care', ())))}"]
         if t == dfa.trap:
             attrs += ["style=dashed", 'color="grey45"', 'fontcolor="grey35"']
         lines.append(f"  q{q} -> q{t} [{', '.join(attrs)}];")

@@ -1,0 +1,190 @@
+"""Letters that no belief can produce (SEMANTICS §6.1): found by linear programs, then don't-cares.
+
+The abstraction treats propositions as independent, so the DFA reads all ``2**P`` letters; but
+``sureL & sureR`` (both ``P(...) > 0.9`` of disjoint events) holds on no belief. A letter is
+possible iff some point ``b`` of the belief simplex (``b >= 0``, ``sum b = 1``) satisfies every
+proposition it sets and falsifies every other one. Each proposition is a boolean combination of
+linear atoms, so a letter is a disjunction of conjunctions of atom literals (its DNF), and it is
+possible iff one conjunction is a feasible linear program (``scipy.optimize.linprog``, HiGHS).
+
+Soundness comes first: a letter is pruned only when every conjunction is proved infeasible. Strict
+comparisons are relaxed to their closure and every threshold is loosened by the tolerance, so a
+letter possible at the boundary is kept; a letter whose DNF is too large to check is kept. did(...)
+propositions are not about the belief and are left free.
+
+Pruned letters become don't-cares: each is sent where a possible letter goes from the same state
+(any target is right, since the letter never occurs), the DFA is minimised again and the smaller
+of the two is kept, so the DFA never grows; the drawing leaves them out of its guards.
+"""
+from __future__ import annotations
+
+import functools
+from typing import Iterator
+
+import numpy as np
+
+from sciltl.core.dfa import DFA
+from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom, PropExpr
+
+MAX_PROPS = 12            # 2**12 letters: beyond this the letters are not enumerated
+MAX_TERMS = 512           # conjunctions per letter before it is kept unchecked
+PRUNE_EPS = 1e-3          # thresholds loosened by at least this: sound for runtime eps up to it
+
+# An atom literal: (atom index, True for the atom, False for its negation).
+Literal = tuple[int, bool]
+_FLIP = {">": "<=", ">=": "<", "<": ">=", "<=": ">"}
+
+
+def _dnf(e: PropExpr, positive: bool, limit: int) -> list[frozenset[Literal]] | None:
+    """The DNF of ``e`` (or of its negation) as sets of atom literals; None past ``limit``."""
+    kind = e[0]
+    if kind == "atom":
+        return [frozenset({(int(e[1]), positive)})]
+    if kind == "const":
+        return [frozenset()] if bool(e[1]) == positive else []
+    if kind == "not":
+        return _dnf(e[1], not positive, limit)
+    conj = (kind == "and") == positive           # an and, or a negated or: a product
+    parts = [_dnf(x, positive, limit) for x in e[1]]
+    if any(p is None for p in parts):
+        return None
+    if not conj:
+        out = [t for p in parts for t in p]      # type: ignore[union-attr]
+        return out if len(out) <= limit else None
+    acc: list[frozenset[Literal]] = [frozenset()]
+    for p in parts:
+        acc = [a | t for a in acc for t in p]    # type: ignore[union-attr]
+        if len(acc) > limit:
+            return None
+    return acc
+
+
+def _rows(atom: LinearAtom | ExtremeAtom, positive: bool, n: int, eps: float
+          ) -> list[list[tuple[np.ndarray, float]]] | None:
+    """The literal as alternatives (an or) of conjunctions of ``a·b <= t`` rows."""
+    op = atom.op if positive else _FLIP[atom.op]
+    up = op in (">", ">=")              # relaxed to the closure, loosened by eps
+
+    def row(idx: np.ndarray, coef: np.ndarray, c: float) -> tuple[np.ndarray, float]:
+        a = np.zeros(n)
+        np.add.at(a, idx, coef)
+        # a·b >= c - eps  is  -a·b <= eps - c ;  a·b <= c + eps  as it is
+        return (-a, eps - c) if up else (a, c + eps)
+
+    if isinstance(atom, LinearAtom):
+        return [[row(np.asarray(atom.idx), np.asarray(atom.coef, float), float(atom.c))]]
+    single = [row(np.array([s]), np.array([1.0]), float(atom.c)) for s in atom.idx]
+    # max > c: some state above c (an or); max < c: every state below (an and); min dually.
+    some = (atom.kind == "max") == up
+    return [[r] for r in single] if some else [single]
+
+
+class _NoSolver(Exception):
+    """scipy is not installed: nothing can be proved impossible, so nothing is pruned."""
+
+
+def _feasible(rows: list[tuple[np.ndarray, float]], n: int) -> bool:
+    try:
+        from scipy.optimize import linprog   # heavy and only needed here: loaded on first use
+    except ImportError:
+        raise _NoSolver() from None
+    if not rows:
+        return True
+    A = np.array([r[0] for r in rows])
+    b = np.array([r[1] for r in rows])
+    res = linprog(np.zeros(n), A_ub=A, b_ub=b, A_eq=np.ones((1, n)), b_eq=[1.0],
+                  bounds=(0, None), method="highs")
+    # Only a proof of infeasibility (status 2) prunes; anything else keeps the letter.
+    return res.status != 2
+
+
+def _conjunctions(term: frozenset[Literal], lab: Labeling, n: int, eps: float
+                  ) -> Iterator[list[tuple[np.ndarray, float]]] | None:
+    """The LPs of one DNF term: extreme atoms may add alternatives of their own."""
+    choices = []
+    for a, positive in sorted(term):
+        r = _rows(lab.atoms[a], positive, n, eps)
+        if r is None:
+            return None
+        choices.append(r)
+    count = 1
+    for c in choices:
+        count *= len(c)
+        if count > MAX_TERMS:
+            return None
+
+    def gen() -> Iterator[list[tuple[np.ndarray, float]]]:
+        import itertools
+        for pick in itertools.product(*choices):
+            yield [r for rows in pick for r in rows]
+    return gen()
+
+
+def impossible_letters(lab: Labeling, n_states: int, eps: float = PRUNE_EPS) -> list[int]:
+    """The letters no belief of the simplex produces (sorted); [] when there are too many
+    propositions to enumerate. Sound: see the module docstring."""
+    P = len(lab.props)
+    if P == 0 or P > MAX_PROPS:
+        return []
+    try:
+        return _impossible(lab, n_states, eps, P)
+    except _NoSolver:
+        return []
+
+
+def _impossible(lab: Labeling, n_states: int, eps: float, P: int) -> list[int]:
+    eps = max(eps, PRUNE_EPS)
+    belief_props = [i for i in range(P) if i not in lab.did]
+    seen: dict[frozenset[Literal], bool] = {}
+
+    @functools.lru_cache(maxsize=None)
+    def prop_dnf(i: int, value: bool) -> tuple[frozenset[Literal], ...] | None:
+        d = _dnf(lab.props[i], value, MAX_TERMS)
+        return None if d is None else tuple(d)
+
+    def term_possible(term: frozenset[Literal]) -> bool:
+        if term in seen:
+            return seen[term]
+        lps = _conjunctions(term, lab, n_states, eps)
+        ok = True if lps is None else any(_feasible(rows, n_states) for rows in lps)
+        seen[term] = ok
+        return ok
+
+    out = []
+    # Letters that differ only in did(...) bits share their belief part: decide it once.
+    decided: dict[int, bool] = {}
+    mask = sum(1 << i for i in belief_props)
+    for m in range(1 << P):
+        key = m & mask
+        if key not in decided:
+            terms: list[frozenset[Literal]] | None = [frozenset()]
+            for i in belief_props:
+                d = prop_dnf(i, bool(m >> i & 1))
+                if d is None or terms is None:
+                    terms = None
+                    break
+                terms = [t | u for t in terms for u in d]
+                if len(terms) > MAX_TERMS:
+                    terms = None
+                    break
+            decided[key] = True if terms is None else any(term_possible(t) for t in terms)
+        if not decided[key]:
+            out.append(m)
+    return out
+
+
+def prune(dfa: DFA, impossible: list[int]) -> DFA:
+    """``dfa`` with the ``impossible`` letters as don't-cares (see the module docstring); never
+    more states than ``dfa``. The result records them in ``dont_care``."""
+    if not impossible:
+        return dfa
+    bad = np.zeros(dfa.delta.shape[1], dtype=bool)
+    bad[impossible] = True
+    if bad.all():
+        return dfa
+    rep = int(np.flatnonzero(~bad)[0])
+    delta = dfa.delta.copy()
+    delta[:, bad] = delta[:, [rep]]
+    cand = DFA(dfa.props, delta, dfa.init, dfa.accepting.copy(), dfa.trap).minimized()
+    best = cand if cand.n_states <= dfa.n_states else dfa
+    return best.with_dont_care(tuple(int(m) for m in impossible))

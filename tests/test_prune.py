@@ -1,0 +1,59 @@
+"""Impossible letters (issue 12): letters no belief of the simplex produces are found by linear
+programs, made don't-cares, left out of the drawing, and never make the DFA larger."""
+from __future__ import annotations
+
+import pytest
+
+from sciltl.compiler.frontend import compile_text
+from sciltl.compiler.labeling import lower
+from sciltl.compiler.prune import impossible_letters
+
+pytest.importorskip("scipy")
+
+TIGER = """pomdp t { var h : {l, r}; action listen { } observations hl, hr;
+  observe { when h == l => {0.85: hl, 0.15: hr}; otherwise => {0.15: hl, 0.85: hr}; } }
+pred sureL := P(h == l) > 0.9;
+pred sureR := P(h == r) > 0.9;
+pred leanL := P(h == l) >= 0.5;
+"""
+
+
+def test_two_sure_beliefs_of_disjoint_events_cannot_hold_together():
+    c = compile_text(TIGER + "spec s := F sureL | F sureR;", backend="native")
+    both = c.dfa.letter({"sureL", "sureR"})
+    assert c.pruned == 1 and c.dfa.dont_care == (both,)
+    from sciltl.formats.dot import to_dot
+    dot = to_dot(c.dfa, c.legend())
+    assert "sureL & sureR" not in dot and 'label="sureL | sureR"' in dot
+
+
+def test_only_what_is_proved_impossible_is_pruned():
+    c = compile_text(TIGER + "spec s := F sureL & F leanL & F sureR & F !leanL;",
+                     backend="native")
+    lab = lower(c.abstraction)
+    bad = set(impossible_letters(lab, 2))
+    names = c.dfa.props
+    for m in range(1 << len(names)):
+        on = {p for i, p in enumerate(names) if m >> i & 1}
+        # sureL forces leanL; sureR forces !leanL; sureL and sureR exclude each other.
+        expect = (("sureL" in on and "leanL" not in on) or ("sureR" in on and "leanL" in on)
+                  or {"sureL", "sureR"} <= on)
+        assert (m in bad) == expect, on
+
+
+@pytest.mark.parametrize("backend", ["native", "mona"])
+@pytest.mark.parametrize("spec", ["F (sureL & sureR & X leanL)", "F sureL & F sureR",
+                                  "!sureR U (sureL & X sureR)", "F leanL", "G[<=2] !sureL"])
+def test_the_dfa_never_gets_larger(spec, backend):
+    src = TIGER + f"spec s := {spec};"
+    full = compile_text(src, backend=backend)
+    from sciltl.compiler.frontend import compile_program
+    plain = compile_program(full.program, backend=backend, prune_letters=False)
+    assert full.dfa.n_states <= plain.dfa.n_states
+    if spec.startswith("F (sureL & sureR"):
+        assert full.dfa.n_states == 1 < plain.dfa.n_states     # never satisfiable: one state
+    # On every possible letter the two automata agree on short words.
+    ok = [m for m in range(full.dfa.n_letters) if m not in full.dfa.dont_care]
+    import itertools
+    for word in itertools.product(ok, repeat=3):
+        assert full.dfa.accepts(list(word)) == plain.dfa.accepts(list(word))

@@ -12,6 +12,8 @@ stays cheap for commands that never plan.
 """
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from sciltl.core import display
@@ -25,6 +27,9 @@ from sciltl.runtime.limits import MCTSSettings
 from sciltl.runtime.product import (RUNNING, Outcome, ProductState, check_compatible,
                                     initial_state, step)
 
+if TYPE_CHECKING:
+    from sciltl.runtime.mcts.engine import InitHook
+
 
 class Controller:
     """Plans with MCTS from the current product state ``(b_t, q_t)`` and tracks it online."""
@@ -32,7 +37,12 @@ class Controller:
     def __init__(self, model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
                  sims: int = 2000, depth: int = 20, c: float = 1.0, rollout: str = "uniform",
                  reuse: bool = False, seed: int = 0, time_budget: float | None = None,
-                 greedy_eps: float = 0.25) -> None:
+                 greedy_eps: float = 0.25, init: "str | InitHook" = "none", n_init: int = 2,
+                 horizon_depth: bool = False, horizon: int | None = None,
+                 lookahead_eps: float = 0.0, lookahead_steps: int = 3) -> None:
+        """``init``: the node initialisation (``MCTSEngine``'s: 'none', 'lookahead' or a
+        callable on ``(belief, q)``); ``horizon``: the steps the run may take, so that with
+        ``horizon_depth`` the search at step t looks at most ``horizon - t`` actions ahead."""
         # numba compiles on import: only when a controller is really made, not at start-up.
         from sciltl.runtime.mcts import engine as mcts
 
@@ -42,10 +52,17 @@ class Controller:
         self.dfa = dfa
         check_compatible(model, self.cl, dfa)
         self.settings = MCTSSettings(sims=sims, depth=depth, c=c, rollout=rollout, reuse=reuse,
-                                     time_budget=time_budget, greedy_eps=greedy_eps)
+                                     time_budget=time_budget, greedy_eps=greedy_eps,
+                                     init=init if isinstance(init, str) else "hook",
+                                     n_init=n_init, horizon_depth=horizon_depth,
+                                     lookahead_eps=lookahead_eps,
+                                     lookahead_steps=lookahead_steps)
+        self.horizon = horizon
         self.engine = mcts.MCTSEngine(model, self.cl, dfa, depth=depth, c=c, rollout=rollout,
                                       seed=seed, greedy_eps=greedy_eps,
-                                      capacity=max(1024, 2 * sims + 16))
+                                      capacity=max(1024, 2 * sims + 16), init=init,
+                                      n_init=n_init, lookahead_eps=lookahead_eps,
+                                      lookahead_steps=lookahead_steps)
         self._x: ProductState = initial_state(model, self.cl, dfa)
         self.engine.reset(self._x.belief, self._x.q)
         self.steps = 0
@@ -55,11 +72,16 @@ class Controller:
 
     @classmethod
     def from_settings(cls, model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
-                      settings: MCTSSettings, seed: int = 0) -> "Controller":
-        """A controller with the search settings ``settings``."""
+                      settings: MCTSSettings, seed: int = 0,
+                      horizon: int | None = None) -> "Controller":
+        """A controller with the search settings ``settings`` (for a run of ``horizon``
+        steps, when known)."""
         s = settings
         return cls(model, labeling, dfa, sims=s.sims, depth=s.depth, c=s.c, rollout=s.rollout,
-                   reuse=s.reuse, seed=seed, time_budget=s.time_budget, greedy_eps=s.greedy_eps)
+                   reuse=s.reuse, seed=seed, time_budget=s.time_budget, greedy_eps=s.greedy_eps,
+                   init=s.init, n_init=s.n_init, horizon_depth=s.horizon_depth,
+                   horizon=horizon, lookahead_eps=s.lookahead_eps,
+                   lookahead_steps=s.lookahead_steps)
 
     # -- state -----------------------------------------------------------------------------
     @property
@@ -97,6 +119,19 @@ class Controller:
         """The root's visit counts per action of the last search."""
         return self.engine.action_counts()
 
+    def root_stats(self) -> dict:
+        """The last search's root: visits and values per action, root value, simulations and
+        those that reached acceptance (``MCTSEngine.root_stats``)."""
+        return self.engine.root_stats()
+
+    @property
+    def search_depth(self) -> int:
+        """How far the next search looks: ``depth``, or less near the horizon."""
+        d = self.settings.depth
+        if self.settings.horizon_depth and self.horizon is not None:
+            d = min(d, max(1, self.horizon - self.steps))
+        return d
+
     # -- acting ----------------------------------------------------------------------------
     def act(self) -> int:
         """Search from the current product state; return the chosen action's index."""
@@ -104,7 +139,7 @@ class Controller:
             raise SciltlError(f"the run has already stopped ({self.status}); no action to choose")
         s = self.settings
         a = self.engine.search(sims=None if s.time_budget is not None else s.sims,
-                               time_budget=s.time_budget)
+                               time_budget=s.time_budget, dmax=self.search_depth)
         if a < 0:
             raise SciltlError("no action is available in every state the belief allows "
                               "(the model marks them all unavailable somewhere in its support)")
@@ -162,3 +197,40 @@ class Controller:
 
     def _repr_html_(self) -> str:
         return display.to_html(self._title(), self.summary_rows())
+
+
+def decision_flags(root: dict) -> tuple[bool, bool]:
+    """``(blind, unseparated)`` for one decision's root statistics (``root_stats``): blind when
+    no simulation reached acceptance; unseparated when the chosen action's estimate is within
+    two standard errors of the runner-up's (each ``sqrt((v(1-v) + 1/n) / n)`` over its ``n``
+    real visits; the ``1/n`` keeps a value of 0 or 1 from few visits from looking certain)."""
+    blind = int(root.get("accepting_sims", 1)) == 0
+    tried = [(v, n) for v, n in zip(root["values"], root["visits"]) if v is not None and n > 0]
+    if len(tried) < 2:
+        return blind, False
+    tried.sort(reverse=True)
+    (v1, n1), (v2, n2) = tried[0], tried[1]
+    se = ((v1 * (1 - v1) + 1 / n1) / n1 + (v2 * (1 - v2) + 1 / n2) / n2) ** 0.5
+    return blind, v1 - v2 < 2 * se
+
+
+def search_warnings(roots: list[dict]) -> list[str]:
+    """What to tell the user about a list of decisions' root statistics: how many were blind
+    or unseparated, and what to raise (empty when none were)."""
+    if not roots:
+        return []
+    flags = [decision_flags(r) for r in roots]
+    n = len(roots)
+    blind = sum(b for b, _ in flags)
+    close = sum(u and not b for b, u in flags)   # a blind decision is reported as such
+    out = []
+    if blind:
+        out.append(f"{blind} of {n} decisions ({100 * blind / n:.0f}%) were taken with no "
+                   "simulation reaching acceptance: the search was blind there; raise --sims "
+                   "or --depth (or use --rollout lookahead --init lookahead, the defaults)")
+    if close:
+        out.append(f"{close} of {n} decisions ({100 * close / n:.0f}%) chose an action whose "
+                   "estimate is within two standard errors of the runner-up's; raise --sims "
+                   "(or --time-budget) to separate them")
+    return out
+

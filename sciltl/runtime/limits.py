@@ -31,15 +31,29 @@ def check_limits(model: Model, settings: MCTSSettings) -> None:
 @dataclass
 class MCTSSettings:
     """Search settings (SEMANTICS §8). ``time_budget`` (seconds per decision) replaces ``sims``
-    when set; runs are then no longer reproducible bit for bit."""
+    when set; runs are then no longer reproducible bit for bit. The defaults are the
+    spec-guided search of docs/quality.md; ``MCTSSettings.paper()`` is Algorithm 1."""
 
     sims: int = 2000
     depth: int = 20
     c: float = 1.0
-    rollout: str = "uniform"        # 'uniform' | 'greedy'
+    rollout: str = "lookahead"      # 'uniform' (Algorithm 1) | 'greedy' | 'lookahead'
     reuse: bool = False
     time_budget: float | None = None
     greedy_eps: float = 0.25        # 'greedy' rollouts: chance of a uniform action instead
+    lookahead_eps: float = 0.0      # 'lookahead' rollouts: the same
+    lookahead_steps: int = 3        # 'lookahead' rollouts: steps guided, uniform after them
+    init: str = "lookahead"         # node initialisation ⟨V̂_init, N_init⟩: 'none' | 'lookahead'
+    n_init: int = 10                # its pseudo-visits per action
+    horizon_depth: bool = True      # at real step t of a run of H steps, search at most H - t
+
+    @classmethod
+    def paper(cls, **kw: object) -> "MCTSSettings":
+        """The paper's Algorithm 1 as it is: uniform rollouts, no node initialisation, the
+        search depth fixed at ``depth`` (``--rollout uniform --init none``)."""
+        base: dict = dict(rollout="uniform", init="none", horizon_depth=False)
+        base.update(kw)
+        return cls(**base)
 
     def as_dict(self) -> dict:
         """The settings as a plain dict (for JSON)."""

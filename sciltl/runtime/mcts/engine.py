@@ -22,6 +22,7 @@ takes a while once). ``sciltl.runtime`` does not import it.
 from __future__ import annotations
 
 import time
+from typing import Callable
 
 import numpy as np
 
@@ -32,15 +33,22 @@ from sciltl.runtime.belief import SparseBelief
 from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
 from sciltl.runtime.limits import MAX_TREE_NODES
 from sciltl.runtime.mcts.kernels import (
-    ST_ACCEPT, ST_RUNNING, ST_STUCK, ST_TRAP, DFAArrays, LabelArrays, ModelArrays, Scratch, Tree,
-    _bupdate, _letter, _new_root, _reroot, _rollouts, _search)
+    ST_ACCEPT, ST_RUNNING, ST_STUCK, ST_TRAP, DFAArrays, HeurArrays, LabelArrays, ModelArrays,
+    Scratch, Tree, _allowed, _bupdate, _letter, _lookahead, _new_root, _reroot, _rollouts,
+    _search)
 from sciltl.runtime.product import dfa_distance
 
-__all__ = ["ROLLOUTS", "ST_ACCEPT", "ST_RUNNING", "ST_STUCK", "ST_TRAP", "MCTSEngine",
-           "compiled_letter", "compiled_update", "dfa_arrays", "labeling_arrays",
-           "model_arrays", "seed_state"]
+__all__ = ["INITS", "ROLLOUTS", "ST_ACCEPT", "ST_RUNNING", "ST_STUCK", "ST_TRAP", "InitHook",
+           "MCTSEngine", "compiled_letter", "compiled_update", "dfa_arrays", "heur_arrays",
+           "labeling_arrays", "model_arrays", "seed_state"]
 
-ROLLOUTS = {"uniform": 0, "greedy": 1}
+ROLLOUTS = {"uniform": 0, "greedy": 1, "lookahead": 2}
+# Built-in node initialisations (the paper's ⟨V̂_init, N_init⟩ hook): none (Algorithm 1) or the
+# one-step spec-guided lookahead (kernels._init_node).
+INITS = {"none": 0, "lookahead": 1}
+# A node initialisation given from Python: (belief, DFA state) -> (V̂_init per action, N_init
+# per action), or None to leave the node as Algorithm 1 does.
+InitHook = Callable[[SparseBelief, int], "tuple[np.ndarray, np.ndarray] | None"]
 # sqrt(log N) and 1/sqrt(n) for small counts, looked up by UCB1 (index 0 unused: max(N, 1)).
 _NTAB = 1 << 14
 _SQLOG = np.sqrt(np.log(np.maximum(np.arange(_NTAB), 1).astype(np.float64)))
@@ -162,6 +170,49 @@ def dfa_arrays(dfa: DFA) -> DFAArrays:
                      trap=int(dfa.trap), dist=dfa_distance(dfa))
 
 
+def heur_arrays(cl: CompiledLabeling, dfa: DFA) -> HeurArrays:
+    """What the spec-guided heuristic reads: each DFA state's good letters (those that lower
+    its distance to acceptance) and each atom's range of values."""
+    dist = dfa_distance(dfa)
+    Q = dfa.n_states
+    delta = np.asarray(dfa.delta)
+    ptr = np.zeros(Q + 1, np.int64)
+    lets: list[int] = []
+    for q in range(Q):
+        if dist[q] <= Q and not dfa.accepting[q]:
+            good = np.nonzero(dist[delta[q]] < dist[q])[0]
+            lets.extend(int(m) for m in good)
+        ptr[q + 1] = len(lets)
+    finite = dist[dist <= Q]
+    na = cl.n_atoms
+    lo = np.zeros(max(na, 1))
+    hi = np.ones(max(na, 1))
+    lg = np.zeros(max(na, 1), np.bool_)
+    S = cl.n_states
+    for i in range(na):
+        kind = int(cl.atom_kind[i])
+        size = max(int(cl.atom_size[i]), 1)
+        if kind == 1:        # a max over states: from 1/size (spread evenly) to 1
+            lo[i], hi[i], lg[i] = 1.0 / size, 1.0, True
+        elif kind == 2:      # a min: from 0 to 1/size
+            lo[i], hi[i] = 0.0, 1.0 / size
+        else:                # p·b: between the least and the largest coefficient
+            coef = cl.inv_coef[cl.inv_atom == i]
+            n_named = len(coef)
+            cmin = float(coef.min()) if n_named else 0.0
+            cmax = float(coef.max()) if n_named else 0.0
+            if n_named < S:  # states it does not name count with 0
+                cmin, cmax = min(cmin, 0.0), max(cmax, 0.0)
+            lo[i], hi[i] = cmin, cmax
+    c = np.asarray(cl.atom_c, np.float64) if na else np.zeros(1)
+
+    def g(x: np.ndarray) -> np.ndarray:
+        return np.where(lg, np.log(np.maximum(x, 1e-300)), x)
+    return HeurArrays(good_ptr=ptr, good_let=np.asarray(lets, np.int64).reshape(-1),
+                      dmax=int(finite.max()) if finite.size else 0, atom_lo=lo, atom_hi=hi,
+                      atom_log=lg, g_lo=g(lo), g_c=g(c), g_hi=g(hi))
+
+
 def _scratch(S: int, A: int, cl: CompiledLabeling) -> Scratch:
     """The work arrays for ``S`` states, ``A`` actions and the labeling ``cl``."""
     na = max(cl.n_atoms, 1)
@@ -170,7 +221,9 @@ def _scratch(S: int, A: int, cl: CompiledLabeling) -> Scratch:
                    truth=np.zeros(na, np.bool_),
                    stack=np.zeros(max(len(cl.prog_op), 1) + 1, np.bool_),
                    ok=np.zeros(A, np.uint8), cand=np.zeros(A, np.int32),
-                   pidx=np.zeros(S, np.int32), pp=np.zeros(S))
+                   pidx=np.zeros(S, np.int32), pp=np.zeros(S), tau=np.zeros(na),
+                   mu=np.zeros(cl.n_props), fstack=np.zeros(max(len(cl.prog_op), 1) + 1),
+                   la=np.zeros(max(A, 1)))
 
 
 def _tree(nodes: int, pool: int, A: int) -> Tree:
@@ -181,7 +234,7 @@ def _tree(nodes: int, pool: int, A: int) -> Tree:
                 node_sib=np.zeros(nodes, np.int32), act_N=np.zeros(nodes * A, np.int64),
                 act_V=np.zeros(nodes * A), act_child=np.zeros(nodes * A, np.int32),
                 act_ok=np.zeros(nodes * A, np.uint8), pool_idx=np.zeros(pool, np.int32),
-                pool_p=np.zeros(pool), fill=np.zeros(2, np.int64))
+                pool_p=np.zeros(pool), fill=np.zeros(3, np.int64))
 
 
 _NODE_FIELDS = ("node_q", "node_status", "node_N", "node_boff", "node_blen", "node_obs",
@@ -211,15 +264,31 @@ class MCTSEngine:
 
     ``reset(belief, q)`` starts a tree at a product state, ``search`` runs simulations and
     returns ``argmax_a V̂(root, a)``, ``advance`` moves the root after a real step (keeping the
-    subtree when ``reuse`` is on)."""
+    subtree when ``reuse`` is on).
+
+    ``init`` is the node initialisation ⟨V̂_init, N_init⟩ of the paper: ``"none"``
+    (Algorithm 1: a new node's actions start unvisited), ``"lookahead"`` (the built-in
+    spec-guided prior, ``n_init`` pseudo-visits each), or a Python callable on
+    ``(belief, q)`` returning the values and counts per action (``InitHook``), applied to
+    every new node; a callable makes the search run one simulation per compiled call."""
 
     def __init__(self, model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
                  depth: int = 20, c: float = 1.0, rollout: str = "uniform", seed: int = 0,
-                 greedy_eps: float = 0.25, capacity: int = 4096) -> None:
+                 greedy_eps: float = 0.25, capacity: int = 4096,
+                 init: "str | InitHook" = "none", n_init: int = 2,
+                 lookahead_eps: float = 0.0, lookahead_steps: int = 1 << 30) -> None:
         if rollout not in ROLLOUTS:
             raise ValueError(f"unknown rollout policy {rollout!r}; choose from {sorted(ROLLOUTS)}")
         if depth < 1:
             raise ValueError("depth (d_max) must be at least 1")
+        if isinstance(init, str) and init not in INITS:
+            raise ValueError(f"unknown node initialisation {init!r}; choose from {sorted(INITS)}")
+        if n_init < 0:
+            raise ValueError("n_init must be at least 0")
+        self.init = init
+        self.n_init = int(n_init)
+        self._init_code = INITS[init] if isinstance(init, str) else 0
+        self._hook = None if isinstance(init, str) else init
         self.model = model
         self.cl = labeling if isinstance(labeling, CompiledLabeling) \
             else compile_labeling(labeling, model.n_states)
@@ -228,11 +297,16 @@ class MCTSEngine:
         self.c = float(c)
         self.rollout = rollout
         self.greedy_eps = float(greedy_eps)
+        self.lookahead_eps = float(lookahead_eps)
+        # the kernels take one chance of a uniform step, that of the rollout policy in use
+        self._eps = self.lookahead_eps if rollout == "lookahead" else self.greedy_eps
+        self.lookahead_steps = int(lookahead_steps)
         self.A = model.n_actions
         self.S = model.n_states
         self._model = model_arrays(model)
         self._lab = labeling_arrays(self.cl)
         self._dfa = dfa_arrays(dfa)
+        self._heur = heur_arrays(self.cl, dfa)
         self._scr = _scratch(self.S, self.A, self.cl)
         self._path = np.zeros(self.depth + 2, np.int64)
         self._cdf = np.zeros(self.S)
@@ -242,6 +316,8 @@ class MCTSEngine:
         self._tree = _tree(self._cap_nodes, self._cap_pool, self.A)
         self.total_sims = 0
         self.last_sims = 0
+        self.last_wins = 0       # simulations of the last search that reached acceptance
+        self._prior_N = np.zeros(self.A, np.int64)
 
     # -- the tree ----------------------------------------------------------------------------
     def reset(self, belief: SparseBelief, q: int) -> None:
@@ -252,7 +328,11 @@ class MCTSEngine:
             self._tree = _tree(self._cap_nodes, self._cap_pool, self.A)
         self._tree.pool_idx[:n] = belief.idx
         self._tree.pool_p[:n] = belief.p
-        _new_root(int(q), n, self._model, self._dfa, self._scr, self._tree)
+        _new_root(int(q), n, self._init_code, self.n_init, self._model, self._lab, self._dfa,
+                  self._heur, self._scr, self._tree)
+        if self._hook is not None:
+            self._apply_hook(0)
+        self._prior_N = self._tree.act_N[:self.A].copy()
 
     def advance(self, a: int, o: int, belief: SparseBelief, q: int, reuse: bool) -> bool:
         """Move the root to the real successor ``(belief, q)`` reached by ``(a, o)``.
@@ -267,6 +347,9 @@ class MCTSEngine:
                 queue = np.zeros(int(self._tree.fill[0]), np.int64)
                 _reroot(child, self.A, self._tree, out, queue)
                 self._tree = out
+                # The kept root's pseudo-visits: the built-in prior's (a hook's are not kept).
+                ok = self._tree.act_ok[:self.A] == 1
+                self._prior_N = np.where(ok & (self._init_code == 1), self.n_init, 0)
                 return True
         self.reset(belief, q)
         return False
@@ -279,13 +362,43 @@ class MCTSEngine:
         return v
 
     # -- search ------------------------------------------------------------------------------
-    def search(self, sims: int | None = 2000, time_budget: float | None = None) -> int:
+    def _apply_hook(self, node: int) -> None:
+        """Initialise ``node``'s allowed actions from the Python hook."""
+        t = self._tree
+        if int(t.node_status[node]) != ST_RUNNING:
+            return
+        off, n = int(t.node_boff[node]), int(t.node_blen[node])
+        b = SparseBelief(t.pool_idx[off:off + n].astype(np.int64), t.pool_p[off:off + n].copy())
+        assert self._hook is not None
+        got = self._hook(b, int(t.node_q[node]))
+        if got is None:
+            return
+        vals = np.asarray(got[0], dtype=np.float64).reshape(-1)
+        cnts = np.asarray(got[1], dtype=np.int64).reshape(-1)
+        if vals.shape != (self.A,) or cnts.shape != (self.A,) or (cnts < 0).any():
+            raise ValueError(f"the node initialisation must return {self.A} values and "
+                             f"{self.A} non-negative counts")
+        k = slice(node * self.A, (node + 1) * self.A)
+        ok = t.act_ok[k] == 1
+        t.act_V[k][ok] = vals[ok]
+        t.act_N[k][ok] = cnts[ok]
+        t.node_N[node] += int(cnts[ok].sum())
+
+    def prior_counts(self) -> np.ndarray:
+        """The pseudo-visits the root's actions started with (0 without a prior)."""
+        return self._prior_N.copy()
+
+    def search(self, sims: int | None = 2000, time_budget: float | None = None,
+               dmax: int | None = None) -> int:
         """Run ``sims`` simulations (or as many as fit in ``time_budget`` seconds) and return
-        the chosen root action. Bit-for-bit reproducible for a simulation count; a time budget
-        makes the count, hence the run, depend on the machine."""
+        the chosen root action. ``dmax`` (at most ``depth``) limits this search's depth, e.g.
+        to the steps left before a horizon. Bit-for-bit reproducible for a simulation count; a
+        time budget makes the count, hence the run, depend on the machine."""
         if sims is None and time_budget is None:
             raise ValueError("give a number of simulations or a time budget")
+        dm = self.depth if dmax is None else max(1, min(int(dmax), self.depth))
         done = 0
+        wins0 = int(self._tree.fill[2])
         t0 = time.perf_counter()
         while True:
             if time_budget is not None:
@@ -295,18 +408,27 @@ class MCTSEngine:
                 # A time budget alone must not grow the tree without bound: stop at the cap.
                 want = min(want, MAX_TREE_NODES - 1 - self.n_nodes)
             else:
+                assert sims is not None     # one of the two is given: checked above
                 want = sims - done
             if want <= 0:
                 break
-            ran = _search(want, self.depth, self.c, ROLLOUTS[self.rollout], self.greedy_eps,
-                          self._model, self._lab, self._dfa, self._scr, self._tree, self._path,
+            if self._hook is not None:
+                want = 1    # the new node must get its prior before the next simulation
+            n0 = int(self._tree.fill[0])
+            ran = _search(want, dm, self.c, ROLLOUTS[self.rollout], self._eps,
+                          self.lookahead_steps, self._init_code, self.n_init, self._model,
+                          self._lab, self._dfa, self._heur, self._scr, self._tree, self._path,
                           self._cdf, _SQLOG, _RSQ, self._rng)
             done += ran
+            if self._hook is not None:
+                for node in range(n0, int(self._tree.fill[0])):
+                    self._apply_hook(node)
             if ran < want:
                 if self.root_status != ST_RUNNING:
                     break
                 self._make_room()
         self.last_sims = done
+        self.last_wins = int(self._tree.fill[2]) - wins0
         self.total_sims += done
         return self.best_action()
 
@@ -326,9 +448,19 @@ class MCTSEngine:
         hidden state ``state`` (draws from the engine's generator)."""
         tot = _rollouts(int(n), int(state), belief.idx.astype(np.int32), belief.p.copy(),
                         belief.support_size, int(q), int(steps), ROLLOUTS[self.rollout],
-                        self.greedy_eps, self._model, self._lab, self._dfa, self._scr,
-                        self._rng)
+                        self._eps, self.lookahead_steps, self._model, self._lab, self._dfa,
+                        self._heur,
+                        self._scr, self._rng)
         return float(tot) / n
+
+    def lookahead(self, belief: SparseBelief, q: int) -> np.ndarray:
+        """The built-in prior at ``(belief, q)``: per action the expected spec-guided value one
+        step ahead (-1 for an action not allowed)."""
+        idx = belief.idx.astype(np.int32)
+        if self._model.has_avail:
+            _allowed(idx, 0, belief.support_size, self._model.avail, True, self._scr.ok)
+        return _lookahead(idx, belief.p.copy(), 0, belief.support_size, 1.0, int(q),
+                          self._model, self._lab, self._dfa, self._heur, self._scr).copy()
 
     # -- results -----------------------------------------------------------------------------
     @property
@@ -364,9 +496,10 @@ class MCTSEngine:
 
     def best_action(self) -> int:
         """``argmax_a V̂(root, a)`` over tried actions; ties go to more visits, then lower index.
+        An action known only from its prior's pseudo-visits counts as untried.
 
         Before any simulation: the first allowed action (-1 if none)."""
-        n = self._tree.act_N[:self.A]
+        n = self._tree.act_N[:self.A] - self._prior_N
         v = self._tree.act_V[:self.A]
         ok = self._tree.act_ok[:self.A] == 1
         best, key = -1, None
@@ -382,9 +515,21 @@ class MCTSEngine:
     def root_value(self) -> float:
         """The estimate of the chosen action, ``max_a V̂(root, a)`` (0 before any search)."""
         a = self.best_action()
-        if a < 0 or self._tree.act_N[a] == 0:
+        if a < 0 or self._tree.act_N[a] - self._prior_N[a] <= 0:
             return 0.0
         return float(self._tree.act_V[a])
+
+    def root_stats(self) -> dict:
+        """The root after the last search: per action its real visits (pseudo-visits of a
+        prior left out) and value estimate (None where never tried or not allowed), the
+        root value, the simulations and how many of them reached acceptance."""
+        n = self._tree.act_N[:self.A] - self._prior_N
+        v = self._tree.act_V[:self.A]
+        ok = self._tree.act_ok[:self.A] == 1
+        return {"visits": [int(x) if o else 0 for x, o in zip(n, ok)],
+                "values": [float(x) if o and k > 0 else None for x, o, k in zip(v, ok, n)],
+                "value": self.root_value, "sims": int(self.last_sims),
+                "accepting_sims": int(self.last_wins)}
 
 
 # ---------------------------------------------------------------------------------------------

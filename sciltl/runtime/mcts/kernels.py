@@ -99,6 +99,25 @@ class Scratch(NamedTuple):
     cand: np.ndarray    # int32 (A,): the greedy rollout's candidates
     pidx: np.ndarray    # int32 (S,): the greedy rollout's predicted belief
     pp: np.ndarray      # float64 (S,)
+    tau: np.ndarray     # float64 (atoms,): fuzzy atom truths (_soft_value)
+    mu: np.ndarray      # float64 (props,): fuzzy proposition truths
+    fstack: np.ndarray  # float64: the fuzzy program stack
+    la: np.ndarray      # float64 (A,): one-step lookahead values (_lookahead)
+
+
+class HeurArrays(NamedTuple):
+    """What the spec-guided heuristic (``_soft_value``, ``_lookahead``) reads: per DFA
+    state the letters that bring it closer to acceptance, and each atom's range."""
+
+    good_ptr: np.ndarray    # int64 (Q+1): the good letters of q are good_let[good_ptr[q]:...]
+    good_let: np.ndarray    # int64: letters m with dist[delta[q, m]] < dist[q]
+    dmax: int               # the largest finite distance to acceptance
+    atom_lo: np.ndarray     # float64 (atoms,): the least value the atom can take
+    atom_hi: np.ndarray     # float64 (atoms,): the largest
+    atom_log: np.ndarray    # bool (atoms,): measure its margin on a log scale (max atoms)
+    g_lo: np.ndarray        # float64 (atoms,): lo, c, hi on that scale (computed once: the
+    g_c: np.ndarray         # logs cost more than the rest of a lookahead step)
+    g_hi: np.ndarray
 
 
 class Tree(NamedTuple):
@@ -117,7 +136,7 @@ class Tree(NamedTuple):
     act_ok: np.ndarray       # uint8: whether the action is allowed
     pool_idx: np.ndarray     # int32: belief supports, one slice per node
     pool_p: np.ndarray       # float64: their probabilities
-    fill: np.ndarray         # int64 (2,): nodes used, pool entries used
+    fill: np.ndarray         # int64 (3,): nodes used, pool entries used, sims that accepted
 
 
 # ---------------------------------------------------------------------------------------------
@@ -488,6 +507,7 @@ def _letter(bidx, bp, boff, blen, slo, shi, tot, vmax, vmin, have_ext, lab, scr)
                 v = 0.0
         if tot != 1.0:
             v = v / tot
+        val[i] = v        # the atom's value, for the spec-guided heuristic (_soft_value)
         truth[i] = _holds(atom_op[i], v, atom_c[i], eps)
     if simple:
         m = 0
@@ -602,13 +622,208 @@ def _greedy(bidx, bp, boff, blen, scale, q, model, lab, dfa, scr, st):
     return cand[_randint(st, nbest)]
 
 
+@njit(cache=True, inline="always")
+def _partial(v, a, b):
+    """Where ``v`` lies from ``a`` (0) to ``b`` (1), clipped."""
+    if b == a:
+        return 1.0 if (v - a) * (b - a) >= 0.0 else 0.0
+    x = (v - a) / (b - a)
+    return min(max(x, 0.0), 1.0)
+
+
+# Inlined: a call passing the four bundles cost ~50 atomic reference-count updates, more than
+# the value itself on the drone (_lookahead calls it once per action and observation).
+@njit(cache=True, inline="always")
+def _soft_value(q, m0, n, lab, dfa, heur, scr):
+    """The spec-guided value of a belief whose atoms ``_letter`` has just evaluated (their
+    values in ``scr.val``, truths in ``scr.truth``, letter ``m0``) and whose DFA state is
+    ``q``: 1 at
+    acceptance, 0 at the trap (or with no belief), else
+    ``(dmax + 1 - dist[q] + phi) / (dmax + 2)``, which orders first by the DFA distance to
+    acceptance, then by ``phi`` in [0, 1]: how close the atoms are to a letter that would
+    bring the DFA closer.
+
+    Each atom gets a fuzzy truth ``tau`` (above 0.5 iff it holds): its margin ``p·b - c``
+    as a fraction of the way from the far end of its range to the threshold (a max atom,
+    like ``‖b‖∞ > c``, on a log scale: the min-entropy still missing, which prefers
+    splitting the suspects evenly); propositions combine them by min/max/1-x; ``phi`` is the
+    best mean agreement of the propositions with one of ``q``'s good letters, where a
+    proposition that already has the letter's truth agrees fully (a margin pushed past its
+    threshold is worth nothing more) and one that must flip agrees by its fuzzy truth."""
+    accepting = dfa.accepting
+    if accepting[q]:
+        return 1.0
+    if q == dfa.trap or n == 0:
+        return 0.0
+    g0 = heur.good_ptr[q]
+    g1 = heur.good_ptr[q + 1]
+    if g1 == g0:
+        return 0.0
+    val = scr.val
+    truth = scr.truth
+    tau = scr.tau
+    mu = scr.mu
+    atom_op = lab.atom_op
+    lo = heur.g_lo
+    hi = heur.g_hi
+    gc = heur.g_c
+    lg = heur.atom_log
+    na = atom_op.shape[0]
+    for i in range(na):
+        v = val[i]
+        if lg[i]:
+            v = math.log(max(v, 1e-300))
+        c = gc[i]
+        up = atom_op[i] <= 1
+        if truth[i]:
+            if up:
+                tau[i] = 0.5 + 0.5 * _partial(v, c, hi[i])
+            else:
+                tau[i] = 0.5 + 0.5 * _partial(v, c, lo[i])
+        else:
+            if up:
+                tau[i] = 0.5 * _partial(v, lo[i], c)
+            else:
+                tau[i] = 0.5 * _partial(v, hi[i], c)
+    P = mu.shape[0]
+    if lab.simple:
+        for p in range(P):
+            mu[p] = tau[lab.prop_atom[p]]
+    else:
+        prog_op = lab.prog_op
+        prog_arg = lab.prog_arg
+        prop_start = lab.prop_start
+        fs = scr.fstack
+        for p in range(P):
+            sp = 0
+            for k in range(prop_start[p], prop_start[p + 1]):
+                op = prog_op[k]
+                arg = prog_arg[k]
+                if op == 0:
+                    fs[sp] = tau[arg]
+                    sp += 1
+                elif op == 1:
+                    fs[sp] = 1.0 if arg != 0 else 0.0
+                    sp += 1
+                elif op == 2:
+                    fs[sp - 1] = 1.0 - fs[sp - 1]
+                else:
+                    x = fs[sp - arg]
+                    for t in range(sp - arg + 1, sp):
+                        x = min(x, fs[t]) if op == 3 else max(x, fs[t])
+                    sp -= arg
+                    fs[sp] = x
+                    sp += 1
+            mu[p] = fs[0]
+    phi = 0.0
+    for g in range(g0, g1):
+        m = heur.good_let[g]
+        t = 0.0
+        for p in range(P):
+            want = (m >> p) & 1
+            if want == (m0 >> p) & 1:
+                t += 1.0
+            else:
+                t += mu[p] if want else 1.0 - mu[p]
+        if P > 0:
+            t /= P
+        phi = max(phi, t)
+    d = dfa.dist[q]
+    D = heur.dmax
+    return (D + 1 - d + phi) / (D + 2)
+
+
 @njit(cache=True)
-def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, model, lab, dfa, scr, st):
+def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
+    """One-step lookahead on the exact belief: ``scr.la[a]`` = the expectation, over the
+    observation, of ``_soft_value`` of the posterior after ``a`` (-1 for an action not
+    allowed, per ``scr.ok`` when the model restricts actions). The prediction is scattered
+    once per action and read back once per observation (without clearing it in between)."""
+    T_ptr = model.T_ptr
+    T_idx = model.T_idx
+    T_p = model.T_p
+    Ot = model.Ot
+    o_act = model.o_act
+    has_avail = model.has_avail
+    delta = dfa.delta
+    ok = scr.ok
+    acc = scr.acc
+    pidx = scr.pidx
+    pp = scr.pp
+    la = scr.la
+    A = ok.shape[0]
+    Z = Ot.shape[1]
+    for a in range(A):
+        if has_avail and ok[a] == 0:
+            la[a] = -1.0
+            continue
+        if model.ell:
+            lo, hi, ne = _scatter_ell(bidx, bp, boff, blen, scale, a, model.E_idx, model.E_p,
+                                      model.E_lo, model.E_hi, acc)
+        else:
+            lo, hi, ne = _scatter_csr(bidx, bp, boff, blen, scale, a, T_ptr, T_idx, T_p, acc)
+        tw = 0.0
+        tv = 0.0
+        for o in range(Z):
+            Ow = Ot[o_act[a], o]
+            n = 0
+            tot = 0.0
+            vmax = 0.0
+            vmin = np.inf
+            for j in range(lo, hi + 1):
+                v = acc[j] * Ow[j]
+                if v > 0.0:
+                    pidx[n] = j
+                    pp[n] = v
+                    n += 1
+                    tot += v
+                    vmax = max(vmax, v)
+                    vmin = min(vmin, v)
+            if n == 0 or not tot > 0.0:
+                continue
+            m = _letter(pidx, pp, 0, n, lo, hi, tot, vmax, vmin, True, lab, scr)
+            tv += tot * _soft_value(delta[q, m], m, n, lab, dfa, heur, scr)
+            tw += tot
+        for j in range(lo, hi + 1):
+            acc[j] = 0.0
+        la[a] = tv / tw if tw > 0.0 else 0.0
+    return la
+
+
+@njit(cache=True)
+def _pick_lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr, st):
+    """The allowed action of largest ``_lookahead`` value, ties uniformly at random."""
+    la = _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr)
+    ok = scr.ok
+    has_avail = model.has_avail
+    best = -2.0
+    a = -1
+    nties = 0
+    for b in range(ok.shape[0]):
+        if has_avail and ok[b] == 0:
+            continue
+        v = la[b]
+        if v > best + 1e-12:
+            best = v
+            a = b
+            nties = 1
+        elif v >= best - 1e-12:
+            nties += 1
+            if _randint(st, nties) == 0:
+                a = b
+    return a
+
+
+@njit(cache=True)
+def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, model, lab, dfa,
+             heur, scr, st):
     """Return of a rollout from the belief at ``b[boff:boff+blen]`` (DFA state ``q``, hidden
     state ``s``, ``depth`` actions from the root): 1 if acceptance comes within ``dmax``.
 
     Policies: ``0`` uniform over the allowed actions; ``1`` the greedy choice of ``_greedy``
-    with probability ``1 - geps``, uniform otherwise.
+    with probability ``1 - geps``, uniform otherwise; ``2`` the best one-step lookahead
+    (``_pick_lookahead``) with probability ``1 - geps``, uniform otherwise, for the first
+    ``lsteps`` steps of the rollout, uniform after them.
 
     The rollout's beliefs stay unnormalized (the update's total is carried along and folded
     into the next update, once per support state), and their labels come from the update's
@@ -646,6 +861,9 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, model, lab, 
                 return 0.0
         if policy == 1 and (geps <= 0.0 or _rand(st) >= geps):
             a = _greedy(bidx, bp, boff, blen, scale, q, model, lab, dfa, scr, st)
+        elif policy == 2 and lsteps > 0 and (geps <= 0.0 or _rand(st) >= geps):
+            lsteps -= 1
+            a = _pick_lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr, st)
         else:
             a = _randint(st, nok)
             if has_avail:
@@ -691,12 +909,13 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, model, lab, 
 
 
 @njit(cache=True)
-def _rollouts(n, s, bidx, bp, blen, q, dmax, policy, geps, model, lab, dfa, scr, st):
+def _rollouts(n, s, bidx, bp, blen, q, dmax, policy, geps, lsteps, model, lab, dfa, heur, scr,
+              st):
     """Sum of the returns of ``n`` rollouts from one belief (a hook for tests and tuning)."""
     tot = 0.0
     for _ in range(n):
-        tot += _rollout(s, bidx, bp, 0, blen, q, 0, dmax, policy, geps, model, lab, dfa, scr,
-                        st)
+        tot += _rollout(s, bidx, bp, 0, blen, q, 0, dmax, policy, geps, lsteps, model, lab, dfa,
+                        heur, scr, st)
     return tot
 
 
@@ -715,8 +934,28 @@ def _status(q, n, accepting, trap):
 
 
 @njit(cache=True)
-def _new_root(q, n, model, dfa, scr, tree):
-    """Node 0 of an empty tree, whose belief the caller has written at the start of the pool."""
+def _init_node(node, n_init, model, lab, dfa, heur, scr, tree):
+    """The built-in node initialisation ⟨V̂_init, N_init⟩: every allowed action of ``node``
+    (``scr.ok``, when the model restricts actions) starts with ``n_init`` pseudo-visits of
+    value ``_lookahead`` (the expected spec-guided value one step ahead)."""
+    A = scr.ok.shape[0]
+    la = _lookahead(tree.pool_idx, tree.pool_p, tree.node_boff[node], tree.node_blen[node], 1.0,
+                    tree.node_q[node], model, lab, dfa, heur, scr)
+    act_N = tree.act_N
+    act_V = tree.act_V
+    act_ok = tree.act_ok
+    for b in range(A):
+        k = node * A + b
+        if act_ok[k] == 1:
+            act_N[k] = n_init
+            act_V[k] = la[b]
+            tree.node_N[node] += n_init
+
+
+@njit(cache=True)
+def _new_root(q, n, init, n_init, model, lab, dfa, heur, scr, tree):
+    """Node 0 of an empty tree, whose belief the caller has written at the start of the pool;
+    with ``init`` 1, its actions get the built-in prior (``_init_node``)."""
     avail = model.avail
     has_avail = model.has_avail
     accepting = dfa.accepting
@@ -749,12 +988,16 @@ def _new_root(q, n, model, dfa, scr, tree):
             node_status[0] = ST_STUCK
         for b in range(A):
             act_ok[b] = ok[b]
+    if init == 1 and node_status[0] == ST_RUNNING:
+        _init_node(0, n_init, model, lab, dfa, heur, scr, tree)
 
 
 @njit(cache=True, nogil=True)   # lets a Dask worker's event loop run during a search
-def _search(n_sims, dmax, c, policy, geps, model, lab, dfa, scr, tree, path, cdf, sqlog, rsq,
-            st):
-    """Run up to ``n_sims`` simulations from node 0; returns how many ran.
+def _search(n_sims, dmax, c, policy, geps, lsteps, init, n_init, model, lab, dfa, heur, scr, tree,
+            path, cdf, sqlog, rsq, st):
+    """Run up to ``n_sims`` simulations from node 0; returns how many ran. ``init`` 1 gives
+    every new node the built-in prior (``_init_node``, ``n_init`` pseudo-visits); 0 none.
+    ``tree.fill[2]`` counts the simulations that reached acceptance.
 
     Stops early, before a simulation, when the node arrays or the belief pool could overflow
     during it; the caller grows them and calls again."""
@@ -891,14 +1134,18 @@ def _search(n_sims, dmax, c, policy, geps, model, lab, dfa, scr, tree, path, cdf
             if stc == ST_ACCEPT:
                 R = 1.0
             elif stc == ST_RUNNING:
-                R = _rollout(s2, pool_idx, pool_p, boff, n, q, depth, dmax, policy, geps, model,
-                             lab, dfa, scr, st)
+                if init == 1:
+                    _init_node(child, n_init, model, lab, dfa, heur, scr, tree)
+                R = _rollout(s2, pool_idx, pool_p, boff, n, q, depth, dmax, policy, geps, lsteps,
+                             model, lab, dfa, heur, scr, st)
             break
         for k in range(plen):
             kk = path[k]
             node_N[kk // A] += 1
             act_N[kk] += 1
             act_V[kk] += (R - act_V[kk]) / act_N[kk]
+        if R > 0.0:
+            fill[2] += 1
         done += 1
     return done
 

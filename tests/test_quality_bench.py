@@ -1,0 +1,41 @@
+"""The planning-quality benchmark runs (a smoke test: two small problems, a few runs)."""
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load():
+    spec = importlib.util.spec_from_file_location("bench_quality", ROOT / "bench" / "quality.py")
+    assert spec and spec.loader
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_quality_smoke(tmp_path, capsys):
+    q = _load()
+    out = tmp_path / "q.json"
+    assert q.main(["--smoke", "--equal-time", "--json", str(out)]) == 0
+    doc = json.loads(out.read_text())
+    assert set(doc["problems"]) == {"tiger", "careful"}
+    for row in doc["problems"].values():
+        assert 0.0 <= row["vstar"] <= 1.0
+        for c in ("old", "new", "old@t", "new@t"):
+            r = row[c]
+            assert r["runs"] == 3 and 0 <= r["successes"] <= 3
+            assert r["ci"][0] <= r["rate"] <= r["ci"][1]
+    text = capsys.readouterr().out
+    assert "| problem | H | V*_H | old | new |" in text
+    assert "| problem | time per decision | old | new |" in text
+
+
+def test_problems_compile():
+    q = _load()
+    from sciltl.compiler.frontend import compile_file
+    assert len([p for p in q.PROBLEMS if p.solve]) >= 8
+    for p in q.PROBLEMS:
+        assert compile_file(p.file, sets=dict(p.sets)).dfa.n_states >= 2

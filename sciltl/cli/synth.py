@@ -19,6 +19,7 @@ from sciltl.experiments.executors import ExperimentResult, iter_episodes
 from sciltl.experiments.figures import plot_figure1
 from sciltl.experiments.stats import format_summary
 from sciltl.experiments.store import RunStore, write_json_atomic
+from sciltl.runtime.controller import decision_flags, search_warnings
 from sciltl.runtime.labeling_eval import compile_labeling
 from sciltl.runtime.product import ACCEPTED
 
@@ -141,7 +142,13 @@ def cmd_synth(args: argparse.Namespace) -> int:
     if code:
         how = "interrupted" if code == 130 else "terminated"
         title += f" — {how}: partial summary of {len(ordered)} of {args.runs} runs"
+    roots = [x for r in ordered for x in r.roots]
+    flags = [decision_flags(x) for x in roots]
+    summary.update(blind_decisions=sum(b for b, _ in flags),
+                   unseparated_decisions=sum(u and not b for b, u in flags))
     print(format_summary(summary, title=title), flush=True)
+    for w in search_warnings(roots):
+        print(f"sciltlc synth: warning: {w}", file=sys.stderr)
     if store:
         store.write_summary(summary)
     if code:
@@ -162,7 +169,8 @@ def _run_record(r: EpisodeResult, model: Model) -> dict:
     return {"index": r.index, "seed": r.seed, "outcome": str(r.outcome), "steps": r.steps,
             "actions": [model.actions[a] for a in r.actions],
             "observations": [model.observations[o] for o in r.observations],
-            "binf": r.binf, "decision_times": r.decision_times, "values": r.values}
+            "binf": r.binf, "decision_times": r.decision_times, "values": r.values,
+            "roots": r.roots}
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -46,6 +46,9 @@ class EpisodeResult:
     decision_times: list[float] = field(default_factory=list)   # seconds per act()
     values: list[float] = field(default_factory=list)      # root estimate at each decision
     sims: list[int] = field(default_factory=list)          # simulations at each decision
+    # the root at each decision: visits and values per action, root value, simulations and
+    # those that reached acceptance (Controller.root_stats)
+    roots: list[dict] = field(default_factory=list)
 
     def as_dict(self) -> dict:
         """The run as plain data (the outcome is a ``str``)."""
@@ -94,7 +97,7 @@ def run_episode(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
         else compile_labeling(labeling, model.n_states)
     env, planner_seed = _streams(seed, index)
     s = int(env.choice(model.n_states, p=model.init / model.init.sum()))
-    ctl = Controller.from_settings(model, cl, dfa, settings, seed=planner_seed)
+    ctl = Controller.from_settings(model, cl, dfa, settings, seed=planner_seed, horizon=horizon)
     res = EpisodeResult(seed=int(seed), index=index, outcome=TIMEOUT, steps=0,
                         states=[s], binf=[ctl.belief.max_prob()])
     for _ in range(horizon):
@@ -109,6 +112,7 @@ def run_episode(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
         res.decision_times.append(time.perf_counter() - t0)
         res.values.append(ctl.value)
         res.sims.append(ctl.engine.last_sims)
+        res.roots.append(ctl.root_stats())
         s, o = _sample_next(model, env, s, a)
         ctl.observe(a, o)
         res.actions.append(a)

@@ -154,3 +154,26 @@ def test_summary_steps_and_settings():
     assert line.startswith("horizon=40, time_budget=0.5s per decision, depth=20")
     assert "sims=" not in line and "greedy_eps" not in line
     assert "greedy_eps=0.25" in settings_line(dict(base["settings"], rollout="greedy"))
+
+
+def test_run_json_lines_protocol_and_exit_codes(monkeypatch, capsys):
+    import io
+    import json
+    # Observations by name or by index; the input ends before the run does: exit 5.
+    monkeypatch.setattr("sys.stdin", io.StringIO("hear_left\n0\n"))
+    assert main(["run", TIGER, "--sims", "200", "--depth", "8", "--json-lines"]) == 5
+    lines = [json.loads(x) for x in capsys.readouterr().out.splitlines()]
+    assert lines[0] == {"step": 0, "action": "listen", "action_index": 0}
+    seen = lines[1]
+    assert seen["observation"] == "hear_left" and seen["status"] == "running"
+    assert seen["atoms"]["b[tiger_left] > 0.95"] == pytest.approx(0.85)
+    assert seen["propositions"] == {"opened": False, "sure": False, "safe": False}
+    assert lines[3]["observation"] == "hear_left"           # "0" is hear_left's index
+    assert lines[-1] == {"outcome": "input ended", "steps": 2}
+
+
+def test_run_exit_code_when_accepted(monkeypatch, capsys):
+    import io
+    monkeypatch.setattr("sys.stdin", io.StringIO("hear_left\n" * 10))
+    assert main(["run", TIGER, "--sims", "400", "--depth", "8"]) == 0
+    assert "accepted" in capsys.readouterr().err

@@ -133,11 +133,11 @@ def test_run_ends_in_the_outcome_words(tmp_path, monkeypatch, capsys):
     f = tmp_path / "doomed.sciltl"
     f.write_text(DOOMED)
     monkeypatch.setattr("sys.stdin", io.StringIO("o\n"))
-    assert main(["run", str(f), "--sims", "10", "--depth", "3"]) == 0
+    assert main(["run", str(f), "--sims", "10", "--depth", "3"]) == 3   # violated (sciltl.cli.protocol)
     err = capsys.readouterr().err
     assert "sciltlc run: violated: the spec can no longer be satisfied after 1 steps" in err
     monkeypatch.setattr("sys.stdin", io.StringIO("hear_left\n"))
-    assert main(["run", str(EXAMPLES / "tiger.sciltl"), "--sims", "50", "--horizon", "1"]) == 0
+    assert main(["run", str(EXAMPLES / "tiger.sciltl"), "--sims", "50", "--horizon", "1"]) == 4
     assert "sciltlc run: timeout: stopped at the horizon after 1 steps" in \
         capsys.readouterr().err
 

@@ -6,13 +6,13 @@ import sys
 
 from sciltl.cli.common import (add_common, add_planner, add_subcommand, planner_spec,
                                positive_int)
-from sciltl.errors import SciltlError
+from sciltl.cli.protocol import EXIT_CODES, EXIT_INPUT_ENDED, Protocol
 from sciltl.runtime.controller import Controller
-from sciltl.runtime.product import ACCEPTED, TIMEOUT, VIOLATED
+from sciltl.runtime.product import ACCEPTED, STUCK, TIMEOUT, VIOLATED
 
 # The last line on standard error, per outcome (the word first, as everywhere else).
 _ENDINGS = {ACCEPTED: "the spec is satisfied", VIOLATED: "the spec can no longer be satisfied",
-            TIMEOUT: "stopped at the horizon"}
+            TIMEOUT: "stopped at the horizon", STUCK: "no action is available in the belief"}
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -22,36 +22,41 @@ def cmd_run(args: argparse.Namespace) -> int:
     ctl = Controller(m, labeling, c.dfa, sims=args.sims, depth=args.depth, c=args.c,
                      rollout=args.rollout, reuse=args.reuse, seed=args.seed,
                      time_budget=args.time_budget)
-    out, inp = sys.stdout, sys.stdin
+    # The line protocol and the exit codes: sciltl.cli.protocol (README "The run protocol").
+    proto = Protocol(m, labeling, sys.stdout, sys.stdin, args.json_lines)
     step = 0
-    line_no = 0
     while not ctl.done and (args.horizon is None or step < args.horizon):
         a = ctl.act()
-        print(m.actions[a], file=out, flush=True)
-        raw = inp.readline()
-        while raw and not raw.strip():
-            raw = inp.readline()
-        line_no += 1
-        if not raw:
+        proto.action(step, a)
+        obs = proto.read()
+        if obs is None:
             print(f"sciltlc run: end of input after {step} steps ({ctl.status})", file=sys.stderr)
-            return 0
-        obs = raw.strip()
-        if obs not in m.observations:
-            raise SciltlError(f"<stdin>:{line_no}: unknown observation `{obs}` (the model has: "
-                              f"{', '.join(m.observations)})")
+            proto.finish("input ended", step)
+            return EXIT_INPUT_ENDED
         ctl.observe(a, obs)
+        proto.observed(step, a, obs, ctl.belief, ctl.q, str(ctl.status))
         step += 1
     outcome = ctl.status if ctl.done else TIMEOUT
     print(f"sciltlc run: {outcome}: {_ENDINGS[outcome]} after {step} steps", file=sys.stderr)
-    return 0
+    proto.finish(str(outcome), step)
+    return EXIT_CODES[outcome]
 
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add ``run``."""
     p = add_subcommand(sub, "run",
-                       help="online control: print actions, read observations on stdin")
+                       help="online control: print actions, read observations on stdin",
+                       description="Online control. Each step prints the action (its name, or "
+                                   "a JSON object with --json-lines) and reads one observation "
+                                   "per line, its name or index. Exit status: 0 accepted, 3 "
+                                   "violated, 4 stopped at --horizon, 5 input ended, 6 stuck; "
+                                   "1 input error, 2 usage error.")
     add_common(p)
     add_planner(p)
     p.add_argument("--horizon", type=positive_int, default=None,
                    help="stop after this many steps (default: no limit)")
+    p.add_argument("--json-lines", action="store_true",
+                   help="one JSON object per line out: the action, then the observation with "
+                        "the spec's atom values, the DFA state and the status, then the outcome "
+                        "(default: plain action names)")
     p.set_defaults(func=cmd_run)

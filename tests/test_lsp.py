@@ -1,6 +1,6 @@
 """The language server, driven in process over in-memory pipes with real protocol messages:
-diagnostics as a document is opened and edited, hover and go-to-definition. The analysis under
-it is tested without pygls."""
+diagnostics as a document is opened and edited, hover and go-to-definition (the analysis under
+it: tests/test_analysis.py)."""
 from __future__ import annotations
 
 import json
@@ -11,8 +11,6 @@ import threading
 from pathlib import Path
 
 import pytest
-
-from sciltl.tools.analysis import analyze
 
 ROOT = Path(__file__).resolve().parents[1]
 TIGER = ROOT / "examples" / "tiger.sciltl"
@@ -27,60 +25,6 @@ def _pos(text: str, needle: str, nth: int = 0, offset: int = 0) -> tuple[int, in
     at += offset
     line = text.count("\n", 0, at)
     return line, at - (text.rfind("\n", 0, at) + 1)
-
-
-# ---- the analysis, without a server ------------------------------------------------------------
-
-def test_analysis_of_a_good_file():
-    text = TIGER.read_text(encoding="utf-8")
-    a = analyze(text, str(TIGER))
-    assert a.diagnostics == [] and a.program is not None
-    assert {"sure", "opened", "safe", "mission", "tiger", "listen", "tiger_left",
-            "hear_left"} <= set(a.symbols)
-    # `sure` used in the spec: its definition is the predicate's name.
-    line, col = _pos(text, "U sure", offset=2)
-    span = a.definition(line, col)
-    decl_line, decl_col = _pos(text, "pred sure", offset=5)
-    assert (span.line - 1, span.col - 1) == (decl_line, decl_col)
-    hover, _ = a.hover(line, col)
-    assert "pred sure   := b[tiger_left] > 0.95" in hover
-    assert "2 linear atoms" in hover and "b[tiger_left] > 0.95" in hover
-
-
-def test_analysis_hover_on_a_spec_variable_and_constant():
-    text = DRONE.read_text(encoding="utf-8")
-    a = analyze(text, str(DRONE))
-    assert a.diagnostics == []
-    h, _ = a.hover(*_pos(text, "spec mission", offset=5))
-    assert "**co-safe**" in h and "NNF: `" in h and "F located" in h
-    h, _ = a.hover(*_pos(text, "tx, ty : 0..N-1"))
-    assert "variable `tx`" in h and "`0..3` (4 values)" in h
-    h, _ = a.hover(*_pos(text, "N = 4"))
-    assert "constant `N` = `4`" in h
-    h, _ = a.hover(*_pos(text, "located :=", offset=2))
-    assert "256 linear atoms" in h and "max of b[s] over 256 states > 0.9" in h  # 4**4 states
-    # A def's use jumps to the def; a comment or a number is nothing.
-    use = _pos(text, "corner(tx, ty)")
-    assert a.definition(*use).line == _pos(text, "def corner")[0] + 1
-    assert a.hover(*_pos(text, "grid size")) is None
-    assert a.definition(*_pos(text, "0.9;")) is None
-
-
-def test_analysis_of_a_broken_file_keeps_definitions_and_says_why():
-    text = TIGER.read_text(encoding="utf-8").replace("spec listen_only := F sure;",
-                                                     "spec listen_only := G sure;")
-    a = analyze(text, "tiger.sciltl")
-    assert a.program is None and a.diagnostics
-    assert any("listen_only" in d.message for d in a.diagnostics)
-    h, _ = a.hover(*_pos(text, "spec listen_only", offset=5))
-    assert "**not accepted**" in h
-    assert a.definition(*_pos(text, "U sure", offset=2)) is not None   # names still resolve
-
-
-def test_analysis_of_a_syntax_error():
-    a = analyze("pred p := b[s] > ;\n", "x.sciltl")
-    assert len(a.diagnostics) == 1 and a.diagnostics[0].span.line == 1
-    assert a.symbols == {} and a.hover(0, 5) is None
 
 
 # ---- the server, over the protocol -------------------------------------------------------------
@@ -312,3 +256,4 @@ def test_sciltlc_lsp_serves_on_stdin_and_stdout():
         out = rest[n:]
     assert replies[1]["result"]["capabilities"]["hoverProvider"]
     assert replies[2]["result"] is None          # the shutdown's answer
+

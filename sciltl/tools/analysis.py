@@ -42,6 +42,7 @@ class Symbol:
     kind: str
     span: Span
     source: str
+    params: tuple[str, ...] = ()      # a def's, or a parametric predicate's (``found(k)``)
 
 
 @dataclass
@@ -99,7 +100,11 @@ class Analysis:
         parts: list[str] = []
         if sym is not None:
             parts.append(f"```sciltl\n{sym.source}\n```")
-        if sym is not None and sym.kind == "predicate":
+        if sym is not None and sym.kind == "predicate" and sym.params:
+            # the checker makes such a predicate into a def: its atoms exist per application
+            parts.append(f"predicate family `{name}({', '.join(sym.params)})`: its atoms are "
+                         f"made where it is applied, e.g. `{name}(...)` in a spec")
+        elif sym is not None and sym.kind == "predicate":
             parts.append(self._pred_text(name))
         elif sym is not None and sym.kind == "spec":
             parts.append(self._spec_text(name))
@@ -205,7 +210,9 @@ def symbols_of(program: A.Program, text: str) -> dict[str, Symbol]:
         if name_span is None or name in out:
             return
         src = _source(lines, decl.span) if decl.span is not None else name
-        out[name] = Symbol(name, kind, name_span, src)
+        params = getattr(decl, "params", None) if isinstance(decl, (A.DefDecl, A.PredDecl)) \
+            else None
+        out[name] = Symbol(name, kind, name_span, src, tuple(params or ()))
 
     kinds = {A.ConstDecl: "constant", A.DefDecl: "def", A.PredDecl: "predicate",
              A.SpecDecl: "spec", A.PomdpDecl: "model"}

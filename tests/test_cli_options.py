@@ -177,3 +177,25 @@ def test_run_exit_code_when_accepted(monkeypatch, capsys):
     monkeypatch.setattr("sys.stdin", io.StringIO("hear_left\n" * 10))
     assert main(["run", TIGER, "--sims", "400", "--depth", "8"]) == 0
     assert "accepted" in capsys.readouterr().err
+
+
+def test_plot_draws_the_spec_atoms_for_any_model(tmp_path):
+    pytest.importorskip("matplotlib")
+    from sciltl.compiler.frontend import compile_file
+    from sciltl.compiler.labeling import lower
+    from sciltl.experiments.figures import atom_traces, is_binf_spec
+    from sciltl.runtime.labeling_eval import compile_labeling
+    out = tmp_path / "atoms.png"
+    assert main(["synth", TIGER, "--runs", "2", "--sims", "50", "--horizon", "6", "--quiet",
+                 "--plot", str(out)]) == 0
+    assert out.stat().st_size > 1000
+    c = compile_file(TIGER)
+    lab = lower(c.abstraction)
+    assert not is_binf_spec(lab, c.program.model)
+    drone = compile_file(EXAMPLES / "drone.sciltl")
+    assert is_binf_spec(lower(drone.abstraction), drone.program.model)   # Figure 1's case
+    from sciltl.experiments.episodes import EpisodeResult
+    r = EpisodeResult(0, 0, "accepted", 1, actions=[0], observations=[0])
+    vals, qs = atom_traces(r, c.program.model, compile_labeling(lab, 4), c.dfa)
+    assert vals.shape == (2, 4) and qs.tolist()[0] == 0
+    assert vals[1].tolist()[1] == pytest.approx(0.85)      # b[tiger_left] after hear_left

@@ -20,7 +20,7 @@ from typing import IO, Any
 
 import numpy as np
 
-from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom
+from sciltl.core.labels import Labeling, atom_text
 from sciltl.core.model import Model
 from sciltl.errors import SciltlError
 from sciltl.runtime.belief import SparseBelief
@@ -30,30 +30,6 @@ from sciltl.runtime.product import ACCEPTED, STUCK, TIMEOUT, VIOLATED
 
 EXIT_CODES = {ACCEPTED: 0, VIOLATED: 3, TIMEOUT: 4, STUCK: 6}
 EXIT_INPUT_ENDED = 5
-
-
-def atom_text(atom: LinearAtom | ExtremeAtom, model: Model, shown: int = 6) -> str:
-    """An atom as readable text over the model's state names: ``0.6 b[s1] - 0.4 b[s0] > 0``,
-    ``max b[16 states] > 0.9``."""
-    def name(s: int) -> str:
-        row = model.values[s]
-        vals = [str(model.domains[v][int(k)]) for v, k in enumerate(row)]
-        return vals[0] if len(vals) == 1 else "(" + ", ".join(vals) + ")"
-    if isinstance(atom, ExtremeAtom):
-        idx = list(np.asarray(atom.idx).tolist())
-        inner = ", ".join(name(s) for s in idx) if len(idx) <= shown else f"{len(idx)} states"
-        return f"{atom.kind} b[{inner}] {atom.op} {atom.c:g}"
-    terms = []
-    for s, c in zip(np.asarray(atom.idx).tolist(), np.asarray(atom.coef).tolist()):
-        sign = "-" if c < 0 else "+"
-        mag = "" if abs(c) == 1 else f"{abs(c):g} "
-        terms.append((sign, f"{mag}b[{name(s)}]"))
-    if len(terms) > shown:
-        return f"p·b over {len(terms)} states {atom.op} {atom.c:g}"
-    text = " ".join(f"{sg} {t}" for sg, t in terms).lstrip("+ ")
-    if text.startswith("- "):
-        text = "-" + text[2:]
-    return f"{text} {atom.op} {atom.c:g}"
 
 
 class Protocol:

@@ -16,7 +16,7 @@ from sciltl.core.model import Model
 from sciltl.experiments.distributed import parse_scheduler
 from sciltl.experiments.episodes import EpisodeResult
 from sciltl.experiments.executors import ExperimentResult, iter_episodes
-from sciltl.experiments.figures import plot_figure1
+from sciltl.experiments.figures import is_binf_spec, plot_atoms, plot_figure1
 from sciltl.experiments.stats import format_summary
 from sciltl.experiments.store import RunStore, write_json_atomic
 from sciltl.runtime.controller import decision_flags, search_warnings
@@ -160,8 +160,12 @@ def cmd_synth(args: argparse.Namespace) -> int:
         doc = {"summary": summary, "runs": [_run_record(r, m) for r in exp.results]}
         write_json_atomic(args.json, doc)
     if args.plot:
-        plot_figure1(exp.results, args.plot,
-                     title=f"{c.name}: {summary['successes']}/{summary['runs']} successful")
+        # What the spec says over time; the paper's Figure 1 where the spec is about ‖b‖∞.
+        head = f"{c.name}: {summary['successes']}/{summary['runs']} successful"
+        if args.plot_kind == "figure1" or (args.plot_kind == "auto" and is_binf_spec(labeling, m)):
+            plot_figure1(exp.results, args.plot, title=head)
+        else:
+            plot_atoms(exp.results, m, labeling, c.dfa, args.plot, title=head)
     return 0
 
 
@@ -194,6 +198,11 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="continue the run recorded in DIR (same settings), skipping the "
                         "episodes it finished")
     p.add_argument("--json", metavar="FILE", help="write every run and the summary as JSON")
-    p.add_argument("--plot", metavar="FILE", help="draw the paper's Figure 1 (PNG, SVG, PDF)")
+    p.add_argument("--plot", metavar="FILE",
+                   help="plot the spec's atom values over time against their thresholds, and the "
+                        "DFA state (PNG, SVG, PDF)")
+    p.add_argument("--plot-kind", choices=["auto", "atoms", "figure1"], default="auto",
+                   help="atoms: the spec's atoms; figure1: the paper's Figure 1 (steps to "
+                        "success, mean ‖b‖∞); auto: figure1 when the spec speaks of ‖b‖∞")
     p.add_argument("--quiet", action="store_true", help="no progress bar or header")
     p.set_defaults(func=cmd_synth)

@@ -6,22 +6,22 @@ from pathlib import Path
 
 import numpy as np
 
+from sciltl.core.dfa import DFA
+from sciltl.core.labels import ExtremeAtom, Labeling, atom_text
+from sciltl.core.model import Model
 from sciltl.errors import SciltlError
 from sciltl.experiments.episodes import EpisodeResult
 from sciltl.experiments.stats import binf_curve
+from sciltl.runtime.belief import initial_belief, update
+from sciltl.runtime.labeling_eval import (CompiledLabeling, action_letter, atom_values,
+                                          compile_labeling, letter)
 from sciltl.runtime.product import ACCEPTED
 
 
 def plot_figure1(results: list[EpisodeResult], path: str | Path, title: str = "") -> None:
     """Left: histogram of the steps of successful runs. Right: mean ‖b‖∞ over time over the
     successful runs, each held at its value once above 0.9 (as in the paper)."""
-    try:
-        # Lazy: matplotlib takes a second to import and only --plot needs it.
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:
-        raise SciltlError("--plot needs matplotlib: pip install 'sciltl[plot]'") from None
+    plt = _pyplot()
     steps = [r.steps for r in results if r.outcome == ACCEPTED]
     curve = binf_curve(results, 0.9)
     fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.4))
@@ -49,3 +49,81 @@ def plot_figure1(results: list[EpisodeResult], path: str | Path, title: str = ""
         raise SciltlError(f"cannot write {path}: {e.strerror}") from None
     finally:
         plt.close(fig)
+
+
+def atom_traces(result: EpisodeResult, model: Model, cl: CompiledLabeling, dfa: DFA
+                ) -> tuple[np.ndarray, np.ndarray]:
+    """One run replayed from its actions and observations: each atom's value ``p·b_t`` (rows:
+    t = 0 … steps) and the DFA state at each t."""
+    b = initial_belief(model)
+    vals = [np.asarray(atom_values(cl, b), dtype=float)]
+    q = int(dfa.delta[dfa.init, letter(cl, b)])
+    qs = [q]
+    for a, o in zip(result.actions, result.observations):
+        b = update(model, b, a, o)
+        vals.append(np.asarray(atom_values(cl, b), dtype=float))
+        q = int(dfa.delta[q, letter(cl, b) | action_letter(cl, a)])
+        qs.append(q)
+    return np.array(vals).reshape(len(vals), cl.n_atoms), np.array(qs)
+
+
+def plot_atoms(results: list[EpisodeResult], model: Model, labeling: Labeling, dfa: DFA,
+               path: str | Path, title: str = "", max_runs: int = 50) -> None:
+    """What the spec says, over time, for any model: top, each atom's value ``p·b_t`` against
+    its threshold (the mean over the runs, and up to ``max_runs`` runs faintly); bottom, the DFA
+    state of each run. Runs are replayed from their actions and observations."""
+    plt = _pyplot()
+    cl = compile_labeling(labeling, model.n_states)
+    traces = [atom_traces(r, model, cl, dfa) for r in results]
+    n = cl.n_atoms
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 5.5), sharex=True,
+                                   gridspec_kw={"height_ratios": [2, 1]})
+    colors = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    T = max((v.shape[0] for v, _ in traces), default=0)
+    for i in range(n):
+        col = colors[i % len(colors)]
+        held = np.full((len(traces), T), np.nan)
+        for k, (v, _) in enumerate(traces):
+            held[k, :v.shape[0]] = v[:, i]
+            held[k, v.shape[0]:] = v[-1, i]      # a run that ended keeps its last value
+            if k < max_runs:
+                ax1.plot(np.arange(v.shape[0]), v[:, i], color=col, alpha=0.12, lw=0.8)
+        if T:
+            ax1.plot(np.arange(T), np.nanmean(held, axis=0), color=col, lw=2,
+                     label=atom_text(labeling.atoms[i], model))
+        ax1.axhline(labeling.atoms[i].c, color=col, ls=":", lw=1)
+    ax1.set_ylabel("atom value p·b (mean, and runs)")
+    if n:
+        ax1.legend(frameon=False, fontsize=8)
+    for k, (_, qs) in enumerate(traces[:max_runs]):
+        ax2.step(np.arange(qs.size), qs + 0.03 * (k % 5), where="post", alpha=0.5, lw=1)
+    ax2.set_yticks(range(dfa.n_states))
+    ax2.set_ylabel("DFA state")
+    ax2.set_xlabel("time step")
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    try:
+        fig.savefig(path, dpi=150)
+    except OSError as e:
+        raise SciltlError(f"cannot write {path}: {e.strerror}") from None
+    finally:
+        plt.close(fig)
+
+
+def is_binf_spec(labeling: Labeling, model: Model) -> bool:
+    """Whether the spec speaks of ‖b‖∞ over all states (the drone's `located`): then the
+    paper's Figure 1 is the plot that says it."""
+    return any(isinstance(a, ExtremeAtom) and a.kind == "max" and len(a.idx) == model.n_states
+               for a in labeling.atoms)
+
+
+def _pyplot():
+    try:
+        # Lazy: matplotlib takes a second to import and only --plot needs it.
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        raise SciltlError("--plot needs matplotlib: pip install 'sciltl[plot]'") from None
+    return plt

@@ -61,16 +61,16 @@ CASES = [
     ("negated F is G", BASE + "spec s := !F done;", 8, 11,
      "spec `s`: `!F done` is `G !done`, and G (always) is not co-safe: its satisfaction can "
      "never be seen on a finite prefix, so no finite run proves it"),
-    ("R is not co-safe", BASE + "spec s := done R done;", 8, 11,
+    ("R is not co-safe", BASE + "spec s := done R !done;", 8, 11,
      "spec `s`: R (release) is not co-safe: its satisfaction can never be seen on a finite "
      "prefix, so no finite run proves it"),
-    ("W is not co-safe", BASE + "spec s := done W done;", 8, 11,
+    ("W is not co-safe", BASE + "spec s := done W !done;", 8, 11,
      "spec `s`: W (weak until) is not co-safe: its satisfaction can never be seen on a finite "
      "prefix, so no finite run proves it"),
-    ("negated until", BASE + "spec s := !(done U done);", 8, 11,
-     "spec `s`: `!(done U done)` is `!done R !done`, and R (release) is not co-safe: its "
+    ("negated until", BASE + "spec s := !(done U !done);", 8, 11,
+     "spec `s`: `!(done U !done)` is `!done R done`, and R (release) is not co-safe: its "
      "satisfaction can never be seen on a finite prefix, so no finite run proves it"),
-    ("F on the left of an implication", BASE + "spec s := F done -> F done;", 8, 11,
+    ("F on the left of an implication", BASE + "spec s := F done -> F !done;", 8, 11,
      "spec `s`: under a negation, `F done` becomes `G !done`, and G (always) is not co-safe: its "
      "satisfaction can never be seen on a finite prefix, so no finite run proves it"),
     ("temporal operator in a predicate", BASE + "pred q := F done;\nspec s := F q;", 8, 11,

@@ -184,3 +184,30 @@ def test_parametrised_predicates_keep_their_spelling():
                               "spec s := !found(1) U found(2);", backend="native")
     assert c.dfa.props == ("found(1)", "found(2)")
     assert c.accepts([set(), {"found(2)"}]) and not c.accepts([{"found(1)"}, {"found(2)"}])
+
+
+SONAR = """def dist(a, b) = abs(a - b);
+pomdp s {
+  var x : 0..3 = 0;
+  var t : 0..3;
+  init weights t + 1 where t != 0;
+  action left { x' = max(x - 1, 0); }
+  action right { x' = min(x + 1, 3); }
+  observations range : 0..3;
+  observe { otherwise => {0.8: dist(x, t), 0.2: min(dist(x, t) + 1, 3)}; }
+}
+pred found := any k in 0..3: P(t == k) > 0.9;
+spec locate := F found;
+"""
+
+
+def test_init_weights_and_integer_observations():
+    m = compile_text(SONAR).program.model
+    # t = 1, 2, 3 weighted 2 : 3 : 4 (t = 0 excluded), x = 0 known
+    assert m.init[:4] == pytest.approx([0, 2 / 9, 3 / 9, 4 / 9])
+    assert m.observations == ("0", "1", "2", "3")
+    assert m.O[0, 1].tolist() == pytest.approx([0, 0.8, 0.2, 0])     # x = 0, t = 1
+    with pytest.raises(SciltlError, match=r"observation 4 is outside `observations range`"):
+        compile_text(SONAR.replace("min(dist(x, t) + 1, 3)", "dist(x, t) + 1"))
+    with pytest.raises(SciltlError, match="weights must be >= 0"):
+        compile_text(SONAR.replace("init weights t + 1", "init weights t - 2"))

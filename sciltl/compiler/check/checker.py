@@ -134,6 +134,7 @@ class Checker:
     def __init__(self, program: A.Program, sources: SourceMap, sets: dict[str, str] | None = None,
                  model_path: str | None = None, all_specs: bool = True):
         self.all_specs = all_specs
+        self._probing = False
         self.spec_errors: dict[str, list[Diagnostic]] = {}
         self.notes: list[str] = []
         self.program = program
@@ -206,6 +207,9 @@ class Checker:
                 self.bag.extend(e)
         self.bag.raise_if_any()
         model = self._model(models)
+        # On the probe state of a model with errors atoms may look constant that are not:
+        # simplifying there would hide the specs' own errors.
+        self._probing = model is None
         if model is None:
             # The model has errors, already collected. Check the predicates and specs on one
             # probe state anyway: their own errors are independent and are reported with the
@@ -380,7 +384,7 @@ class Checker:
             return {}
         # Constants and repeats are simplified away first (`G true` is `true`), so that the
         # co-safe check judges what the formula means, not how it was written.
-        simple = simplify(f)
+        simple = f if self._probing else simplify(f)
         if simple != f:
             self.notes.append(f"spec `{name}` simplifies to `{to_text(simple, str)}`")
         bad = cosafe_violations(simple, str)

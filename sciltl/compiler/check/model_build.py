@@ -58,6 +58,7 @@ class ModelSkeleton:
     # For each `observe` block (by position): the actions it applies to, with the bindings of
     # `observe after ping[j]`.
     observe_targets: dict[int, dict[str, dict[str, V]]] = field(default_factory=dict)
+    obs_lo: Optional[int] = None   # `observations range : lo..hi`: observation k is value lo+k
 
     @property
     def n_states(self) -> int:
@@ -150,7 +151,25 @@ def skeleton(decl: A.PomdpDecl, ev: Evaluator, sc: Scope, symbols: dict[str, int
                 if isinstance(s, A.Table):
                     bag.error("a table belongs in an action or at the model's top level, not "
                               "in `every step`", s.span)
-        elif isinstance(item, (A.InitUniform, A.InitWeights)):
+        elif isinstance(item, A.ObsRange):
+            if observations:
+                bag.error("the observations are already listed", item.span)
+                continue
+            try:
+                lo = ev.expect(ev.const_value(item.lo, sc, "an observation range"), ("int",),
+                               item.lo, "the low end of `observations range`")
+                hi = ev.expect(ev.const_value(item.hi, sc, "an observation range"), ("int",),
+                               item.hi, "the high end of `observations range`")
+            except SciltlError as e:
+                bag.extend(e)
+                continue
+            if not 1 <= int(hi.data) - int(lo.data) + 1 <= MAX_FAMILY:
+                bag.error(f"`observations range : {int(lo.data)}..{int(hi.data)}` must hold 1 to "
+                          f"{MAX_FAMILY} values", item.span)
+                continue
+            sk.obs_lo = int(lo.data)
+            observations.extend(str(k) for k in range(int(lo.data), int(hi.data) + 1))
+        elif isinstance(item, (A.InitUniform, A.InitWeights, A.InitExpr)):
             sk.inits.append(item)
         elif isinstance(item, A.Observe):
             sk.observes.append(item)
@@ -424,6 +443,8 @@ class _Builder:
         if isinstance(item, A.InitWeights):
             return self._init_weights(item, fixed)
         mask = fixed.copy()
+        if isinstance(item, A.InitExpr):
+            return self._init_expr(item, fixed)
         if isinstance(item, A.InitUniform) and item.where is not None:
             mask &= self._bool_mask(item.where, replace(self.sc, where="the initial condition"),
                                     "the initial condition")
@@ -434,6 +455,27 @@ class _Builder:
             raise self.ev.err("the initial distribution is empty: no state satisfies the "
                               "initial condition", item if item is not None else self.sk.decl)
         return mask / count
+
+    def _init_expr(self, item: A.InitExpr, fixed: np.ndarray) -> np.ndarray:
+        """``init weights EXPR where COND``: b0 proportional to EXPR where COND holds."""
+        mask = fixed.copy()
+        if item.where is not None:
+            mask &= self._bool_mask(item.where, replace(self.sc, where="the initial condition"),
+                                    "the initial condition")
+        w = self._numbers(item.weight, replace(self.sc, where="the initial weights"),
+                          "the initial weights")
+        w = np.where(mask, w, 0.0)
+        bad = np.flatnonzero(~np.isfinite(w) | (w < 0))
+        if bad.size:
+            raise self.ev.err(f"the initial weight is {w[bad[0]]:g} in state "
+                              f"{self.space.name(int(bad[0]))}: weights must be >= 0", item)
+        if self.probe:
+            return np.zeros(self.n)
+        total = float(w.sum())
+        if not total > 0:
+            raise self.ev.err("the initial distribution is empty: every initial weight is 0",
+                              item)
+        return w / total
 
     def init_keys(self, item: A.InitWeights) -> list[tuple[int, float, A.Expr]]:
         """The listed initial states (global numbers) with their probabilities."""
@@ -695,6 +737,19 @@ class _Builder:
         else:
             alts = [(np.ones(self.n), self.ev.ev(ch, sc), ch)]
         for weight, v, node in alts:
+            if self.sk.obs_lo is not None and v.kind == "int":
+                # An integer observation: its value, checked against the declared range.
+                idx = np.broadcast_to(np.asarray(v.data, dtype=np.int64) - self.sk.obs_lo,
+                                      (self.n,))
+                off = np.flatnonzero((weight > 0) & live & ((idx < 0) | (idx >= Z)))
+                if off.size:
+                    k = int(off[0])
+                    raise self.ev.err(f"observation {int(idx[k]) + self.sk.obs_lo} is outside "
+                                      f"`observations range` ({self.sk.observations[0]}.."
+                                      f"{self.sk.observations[-1]}) in state "
+                                      f"{self.space.name(k)}", node)
+                np.add.at(dist, (rows, np.clip(idx, 0, Z - 1)), np.where(live, weight, 0.0))
+                continue
             self.ev.expect(v, ("obs",), node, "an observation outcome")
             idx = np.broadcast_to(np.asarray(v.data, dtype=np.int64), (self.n,))
             np.add.at(dist, (rows, idx), weight)

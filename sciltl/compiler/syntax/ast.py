@@ -235,6 +235,24 @@ class InitUniform(Node):
 
 
 @dataclass(frozen=True)
+class InitExpr(Node):
+    """``init weights EXPR [where COND];``: b0(s) proportional to EXPR on the states meeting
+    COND (and the variables' known values)."""
+
+    weight: Expr
+    where: Optional[Expr]
+
+
+@dataclass(frozen=True)
+class ObsRange(Node):
+    """``observations range : lo..hi;``: integer observations, named by their values; an
+    outcome is then an integer expression."""
+
+    lo: Expr
+    hi: Expr
+
+
+@dataclass(frozen=True)
 class InitWeights(Node):
     entries: tuple[tuple[Expr, Expr], ...]     # (state, probability)
 

@@ -151,6 +151,12 @@ class _Build(Transformer):
     def init_uniform(self, meta, ch):
         return A.InitUniform(ch[0], span=self._s(meta))
 
+    def init_expr(self, meta, ch):
+        return A.InitExpr(ch[0], ch[1], span=self._s(meta))
+
+    def obs_range(self, meta, ch):
+        return A.ObsRange(ch[0], ch[1], span=self._s(meta))
+
     def init_weights(self, meta, ch):
         return A.InitWeights(tuple(ch), span=self._s(meta))
 

@@ -129,6 +129,11 @@ def _item(it: A.Node, ind: str) -> list[str]:
         return [f"{ind}{it.kind} {', '.join(it.names)};"]
     if isinstance(it, A.InitUniform):
         return [f"{ind}init uniform" + (f" where {expr(it.where)}" if it.where else "") + ";"]
+    if isinstance(it, A.InitExpr):
+        return [f"{ind}init weights {expr(it.weight)}"
+                + (f" where {expr(it.where)}" if it.where else "") + ";"]
+    if isinstance(it, A.ObsRange):
+        return [f"{ind}observations range : {expr(it.lo, _OR)}..{expr(it.hi, _OR)};"]
     if isinstance(it, A.InitWeights):
         return [f"{ind}init {{" + ", ".join(f"{expr(k, _IFF)}: {expr(p, _IFF)}"
                                             for k, p in it.entries)

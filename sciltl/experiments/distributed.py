@@ -8,14 +8,21 @@ run, whichever worker runs them and however often: Dask reruns the tasks of a wo
 dies, and readers de-duplicate by index.
 
 ``local:N`` starts a ``LocalCluster`` of ``N`` single-threaded worker processes listening on
-127.0.0.1 only (no dashboard); any other string is a scheduler address (``tcp://host:8786``).
+127.0.0.1 only, over TLS with a certificate made for this run (``Security.temporary()``), so no
+other local process can submit work to it; its HTTP servers serve no routes (no dashboard, no
+metrics) and bind free loopback ports. Any other string is a scheduler address
+(``tcp://host:8786``, or ``tls://`` with the ``DASK_DISTRIBUTED__COMM__TLS__*`` settings
+docs/scale.md describes).
 """
 from __future__ import annotations
 
+import itertools
 import logging
 import re
+import signal
+import threading
 import uuid
-from typing import Any, Generator
+from typing import Any, Generator, Iterable
 
 from sciltl.core.dfa import DFA
 from sciltl.core.model import Model
@@ -25,6 +32,8 @@ from sciltl.runtime.labeling_eval import CompiledLabeling
 from sciltl.runtime.limits import MCTSSettings
 
 _LOCAL = re.compile(r"local:(\d+)\Z")
+WINDOW_PER_WORKER = 4    # episodes queued ahead per worker
+MIN_WINDOW = 8
 
 
 def _import_distributed() -> Any:
@@ -35,6 +44,16 @@ def _import_distributed() -> Any:
         raise SciltlError("--scheduler needs Dask's distributed scheduler: "
                           "pip install 'sciltl[cluster]' (or \"dask[distributed]\")") from None
     return distributed
+
+
+def _temporary_security() -> Any:
+    """TLS with a self-signed certificate made now, known only to this process and its workers."""
+    from distributed.security import Security
+    try:
+        return Security.temporary()
+    except ImportError:
+        raise SciltlError("--scheduler local:N secures its cluster with TLS, which needs the "
+                          "'cryptography' package: pip install 'sciltl[cluster]'") from None
 
 
 def parse_scheduler(spec: str) -> tuple[str, int | None]:
@@ -68,6 +87,10 @@ LOCAL_CLUSTER_CONFIG = {
     "distributed.worker.memory.monitor-interval": "1s",    # nanny's memory check (100 ms)
     "distributed.scheduler.work-stealing-interval": "1s",  # (100 ms)
     "distributed.scheduler.worker-saturation": 1.0,        # see DaskEngine.episodes
+    # No HTTP routes at all: the scheduler always starts an HTTP server (on 8787 unless told
+    # otherwise) with /health, /metrics and more, reachable by any local process.
+    "distributed.scheduler.http.routes": [],
+    "distributed.worker.http.routes": [],
 }
 
 
@@ -91,11 +114,24 @@ class DaskEngine:
                 # dashboard, no sampling profiler, and the periodic monitors slowed down: with
                 # their defaults an idle 2-worker cluster took 12% of a core (measured with
                 # psutil), time the episodes lose on a small machine.
-                with dask.config.set(LOCAL_CLUSTER_CONFIG):
-                    self.cluster = distributed.LocalCluster(
-                        n_workers=n, threads_per_worker=1, processes=processes,
-                        host="127.0.0.1", dashboard_address=None, silence_logs=level)
-                self.client = distributed.Client(self.cluster)
+                security = _temporary_security()
+                # The worker processes inherit an ignored SIGINT: Ctrl-C at the terminal
+                # reaches the whole process group, and this process stops the cluster itself
+                # (otherwise each worker printed its KeyboardInterrupt traceback).
+                main = threading.current_thread() is threading.main_thread()
+                old = signal.signal(signal.SIGINT, signal.SIG_IGN) if main else None
+                try:
+                    with dask.config.set(LOCAL_CLUSTER_CONFIG):
+                        self.cluster = distributed.LocalCluster(
+                            n_workers=n, threads_per_worker=1, processes=processes,
+                            host="127.0.0.1", protocol="tls://", security=security,
+                            dashboard_address=None, silence_logs=level,
+                            scheduler_kwargs={"dashboard": False,
+                                              "dashboard_address": "127.0.0.1:0"})
+                finally:
+                    if main:
+                        signal.signal(signal.SIGINT, old)
+                self.client = distributed.Client(self.cluster, security=security)
             else:
                 self.client = distributed.Client(scheduler, timeout=f"{timeout}s")
         except (OSError, TimeoutError, RuntimeError) as e:
@@ -133,11 +169,17 @@ class DaskEngine:
         return len(self.client.scheduler_info(n_workers=-1)["workers"])
 
     def episodes(self, model: Model, cl: CompiledLabeling, dfa: DFA, settings: MCTSSettings,
-                 indices: list[int], seed: int,
+                 indices: Iterable[int], seed: int,
                  horizon: int) -> Generator[EpisodeResult[int], None, None]:
-        """Run the episodes on the cluster; yield results as they finish (``as_completed``)."""
+        """Run the episodes on the cluster; yield results as they finish (``as_completed``).
+
+        At most ``WINDOW_PER_WORKER`` episodes per worker are submitted at a time (and at
+        least ``MIN_WINDOW``): submitting 10**6 at once took over 90 s before the first ran,
+        and memory grew with the number of runs."""
         distributed = _import_distributed()
-        if not indices:
+        source = iter(indices)
+        first = next(source, None)
+        if first is None:
             return
         payload = self.client.scatter((model, cl, dfa, settings), broadcast=True, hash=False)
         tag = uuid.uuid4().hex[:8]      # a fresh key space per experiment on a shared cluster
@@ -146,21 +188,28 @@ class DaskEngine:
             return self.client.submit(_episode_task, payload, int(seed), int(horizon), int(i),
                                       key=f"sciltl-episode-{tag}-{i}", pure=False, retries=2)
 
-        # Every episode is submitted at once and the scheduler holds them in its queue,
-        # handing the next one to a worker as soon as it finishes one (a local cluster sets
-        # the worker saturation to 1: one episode per worker thread, none waiting behind a
-        # long one while another worker idles at the end of the run), with no round trip
-        # through this client in between.
-        futures = {submit(i) for i in indices}
+        # A window of episodes waits in the scheduler's queue, which hands the next one to a
+        # worker as soon as it finishes one (a local cluster sets the worker saturation to 1:
+        # one episode per worker thread, none waiting behind a long one while another idles);
+        # each result read here lets one more in.
+        window = max(MIN_WINDOW, WINDOW_PER_WORKER * max(self.n_workers, 1))
+        futures = {submit(first)}
+        futures.update(submit(i) for i in itertools.islice(source, window - 1))
         pending = distributed.as_completed(futures)
         try:
             for fut in pending:
                 futures.discard(fut)    # its result leaves the cluster's memory once read
                 try:
-                    yield fut.result()
+                    result = fut.result()
                 except distributed.KilledWorker as e:
                     raise SciltlError(f"episode {fut.key.rsplit('-', 1)[-1]} killed its workers "
                                       f"repeatedly; giving up ({e})") from None
+                nxt = next(source, None)
+                if nxt is not None:
+                    new = submit(nxt)
+                    futures.add(new)
+                    pending.add(new)
+                yield result
         finally:
             self.client.cancel(list(futures))
             self.client.cancel([payload])

@@ -4,10 +4,14 @@
 """
 from __future__ import annotations
 
+import itertools
 import multiprocessing as mp
+import os
 import signal
+import threading
 import time
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from collections import deque
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from typing import Callable, Generator, Iterable, Iterator
@@ -26,12 +30,26 @@ from sciltl.runtime.limits import MCTSSettings, check_limits
 _WORKER: dict = {}
 
 
-def _worker_init(model, cl, dfa, settings, seed, horizon) -> None:
+PARENT_POLL_S = 1.0   # how often a worker checks that the process that started it still lives
+
+
+def _exit_when_orphaned(parent: int) -> None:
+    """A daemon thread in each worker: when the parent dies (SIGKILL leaves no time to stop
+    the pool), the worker is re-parented and exits instead of waiting for work for ever."""
+    while True:
+        time.sleep(PARENT_POLL_S)
+        if os.getppid() != parent:
+            os._exit(1)
+
+
+def _worker_init(model, cl, dfa, settings, seed, horizon, parent: int | None = None) -> None:
     # Ctrl-C at a terminal reaches the whole process group: the parent stops the pool itself,
     # so the workers ignore SIGINT rather than each print a KeyboardInterrupt traceback; and
     # SIGTERM (how the pool stops them) must end them quietly, whatever the parent installed.
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    if parent is not None:
+        threading.Thread(target=_exit_when_orphaned, args=(parent,), daemon=True).start()
     _WORKER.update(model=model, cl=cl, dfa=dfa, settings=settings, seed=seed, horizon=horizon)
 
 
@@ -56,13 +74,17 @@ def iter_episodes(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
     cl = labeling if isinstance(labeling, CompiledLabeling) \
         else compile_labeling(labeling, model.n_states)
     check_limits(model, settings)
-    todo = [int(i) for i in indices]
-    if todo and scheduler is None:
+    # The indices stay a stream (10**7 of them as a list alone took 400 MB): only the first two
+    # are looked at here, and the engines below take the rest as they have room.
+    source = (int(i) for i in indices)
+    head = list(itertools.islice(source, 2))
+    todo = itertools.chain(head, source)
+    if head and scheduler is None:
         warm_up(model, cl, dfa, settings)
     if scheduler is not None:
         with DaskEngine(scheduler) as engine:
             yield from engine.episodes(model, cl, dfa, settings, todo, seed, horizon)
-    elif jobs <= 1 or len(todo) <= 1:
+    elif jobs <= 1 or len(head) <= 1:
         for i in todo:
             yield run_episode(model, cl, dfa, settings, seed, horizon, index=i)
     else:
@@ -70,35 +92,54 @@ def iter_episodes(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
 
 
 MAX_WORKER_DEATHS = 2   # an episode whose worker dies this often is an error, not bad luck
+WINDOW_PER_JOB = 2      # episodes submitted ahead per worker: enough to keep each one busy
 
 
-def _pool_episodes(model, cl, dfa, settings, todo: list[int], seed: int, horizon: int,
+def _pool_episodes(model, cl, dfa, settings, todo: Iterable[int], seed: int, horizon: int,
                    jobs: int) -> Iterator[EpisodeResult[int]]:
-    """Episodes on local worker processes. A worker that dies (killed, out of memory) breaks
-    the pool: the episodes it had not returned are run again on a new pool, and since an
-    episode depends only on its index, the rerun gives the result the lost run would have."""
+    """Episodes on local worker processes, at most ``WINDOW_PER_JOB * jobs`` submitted at a
+    time, so memory does not grow with the number of runs and Ctrl-C is answered at once.
+
+    A worker that dies (killed, out of memory) breaks the pool: the episodes it had not
+    returned are run again on a new pool, and since an episode depends only on its index, the
+    rerun gives the result the lost run would have."""
     methods = mp.get_all_start_methods()
     ctx = mp.get_context("fork" if "fork" in methods else "spawn")
-    left = list(todo)
+    source = iter(todo)
+    retry: deque[int] = deque()          # episodes of a broken pool, run first on the next
     deaths: dict[int, int] = {}
-    while left:
-        ex = ProcessPoolExecutor(min(jobs, len(left)), mp_context=ctx, initializer=_worker_init,
-                                 initargs=(model, cl, dfa, settings, seed, horizon))
-        futures = {ex.submit(_worker_run, i): i for i in left}
+    window = WINDOW_PER_JOB * jobs
+    while True:
+        first = retry.popleft() if retry else next(source, None)
+        if first is None:
+            return
+        retry.appendleft(first)
+        ex = ProcessPoolExecutor(jobs, mp_context=ctx, initializer=_worker_init,
+                                 initargs=(model, cl, dfa, settings, seed, horizon, os.getpid()))
+        inflight: dict[Future, int] = {}
         broken = False
         try:
-            pending = set(futures)
-            while pending:
-                done, pending = wait(pending, return_when=FIRST_COMPLETED)
+            while True:
+                while len(inflight) < window:
+                    i = retry.popleft() if retry else next(source, None)
+                    if i is None:
+                        break
+                    inflight[ex.submit(_worker_run, i)] = i
+                if not inflight:
+                    break
+                done, _ = wait(set(inflight), return_when=FIRST_COMPLETED)
                 for f in done:
+                    i = inflight.pop(f)
                     try:
                         r = f.result()
                     except BrokenProcessPool:
                         broken = True
+                        retry.append(i)
                         continue
-                    left.remove(futures[f])
                     yield r
                 if broken:
+                    retry.extend(inflight.values())
+                    inflight.clear()
                     break
         finally:
             # On interruption or a broken pool, stop the workers now rather than after their
@@ -110,10 +151,12 @@ def _pool_episodes(model, cl, dfa, settings, todo: list[int], seed: int, horizon
                     p.terminate()
             for p in procs:
                 p.join()
+        if not broken:
+            return
         if broken:
-            for i in left:
+            for i in retry:
                 deaths[i] = deaths.get(i, 0) + 1
-            worst = max(left, key=lambda i: deaths[i])
+            worst = max(retry, key=lambda i: deaths[i])
             if deaths[worst] > MAX_WORKER_DEATHS:
                 raise SciltlError(f"worker processes died {deaths[worst]} times while episode "
                                   f"{worst} was running or waiting (out of memory? killed?)")

@@ -97,7 +97,8 @@ def cmd_synth(args: argparse.Namespace) -> int:
     elif args.out:
         store = RunStore(args.out)
         store.create(run_settings(args, c))
-    todo = [i for i in range(args.runs) if i not in results]
+    # A stream, not a list: --runs 10**7 alone was 400 MB of indices before the first run.
+    todo = (i for i in range(args.runs) if i not in results)
 
     progress = _Progress(args.runs, not quiet, start=len(results))
     for r in sorted(results.values(), key=lambda r: r.index):   # the bar counts them too

@@ -133,7 +133,7 @@ def test_run_ends_in_the_outcome_words(tmp_path, monkeypatch, capsys):
     f = tmp_path / "doomed.sciltl"
     f.write_text(DOOMED)
     monkeypatch.setattr("sys.stdin", io.StringIO("o\n"))
-    assert main(["run", str(f), "--sims", "10", "--depth", "3"]) == 3   # violated (sciltl.cli.protocol)
+    assert main(["run", str(f), "--sims", "10", "--depth", "3"]) == 3   # violated
     err = capsys.readouterr().err
     assert "sciltlc run: violated: the spec can no longer be satisfied after 1 steps" in err
     monkeypatch.setattr("sys.stdin", io.StringIO("hear_left\n"))

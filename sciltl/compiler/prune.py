@@ -85,7 +85,7 @@ class _NoSolver(Exception):
 
 def _feasible(rows: list[tuple[np.ndarray, float]], n: int) -> bool:
     try:
-        from scipy.optimize import linprog   # heavy and only needed here: loaded on first use
+        from scipy.optimize import linprog  # type: ignore[import-untyped]  # heavy: on first use
     except ImportError:
         raise _NoSolver() from None
     if not rows:

@@ -716,8 +716,8 @@ class Evaluator:
 
     def _math(self, e: A.Call, args: list[V]) -> V:
         """``pow``, ``exp``, ``sqrt``, ``log`` on numbers (constants or state expressions)."""
-        for x, n in zip(args, e.args):
-            self.expect(x, ("int", "real"), n, f"an argument of `{e.fn}`")
+        for arg, n in zip(args, e.args):
+            self.expect(arg, ("int", "real"), n, f"an argument of `{e.fn}`")
         want = 2 if e.fn == "pow" else 1
         if len(args) != want:
             raise self.err(f"`{e.fn}` takes {want} argument{'s' if want > 1 else ''}, not "

@@ -257,3 +257,22 @@ def test_sciltlc_lsp_serves_on_stdin_and_stdout():
     assert replies[1]["result"]["capabilities"]["hoverProvider"]
     assert replies[2]["result"] is None          # the shutdown's answer
 
+
+
+def test_outline(client):
+    text = TIGER.read_text(encoding="utf-8")
+    uri = TIGER.as_uri()
+    client.notify("textDocument/didOpen", {"textDocument": {
+        "uri": uri, "languageId": "sciltl", "version": 1, "text": text}})
+    syms = client.request("textDocument/documentSymbol", {"textDocument": {"uri": uri}})
+    names = [s["name"] for s in syms]
+    assert names == ["tiger", "sure", "opened", "safe", "mission", "listen_only"]
+    model = syms[0]
+    assert model["detail"] == "model"
+    inner = {c["name"]: c["detail"] for c in model["children"]}
+    assert inner["tiger_left"] == "state" and inner["listen"] == "action"
+    assert inner["hear_left"] == "observation"
+    sure = syms[1]
+    line = _pos(text, "pred sure")[0]
+    assert sure["range"]["start"] == {"line": line, "character": 0}
+    assert sure["selectionRange"]["start"] == {"line": line, "character": 5}

@@ -32,6 +32,10 @@ MAX_ATOMS = 8
 MAX_TERMS = 6
 
 
+# The kinds of name declared inside a model (the rest are top-level declarations).
+MODEL_PARTS = ("variable", "action", "state", "observation")
+
+
 @dataclass(frozen=True)
 class Symbol:
     """A declared name: what it is (``constant``, ``def``, ``predicate``, ``spec``, ``model``,
@@ -43,6 +47,7 @@ class Symbol:
     span: Span
     source: str
     params: tuple[str, ...] = ()      # a def's, or a parametric predicate's (``found(k)``)
+    decl: Optional[Span] = None       # the whole declaration (for an editor's outline)
 
 
 @dataclass
@@ -212,7 +217,7 @@ def symbols_of(program: A.Program, text: str) -> dict[str, Symbol]:
         src = _source(lines, decl.span) if decl.span is not None else name
         params = getattr(decl, "params", None) if isinstance(decl, (A.DefDecl, A.PredDecl)) \
             else None
-        out[name] = Symbol(name, kind, name_span, src, tuple(params or ()))
+        out[name] = Symbol(name, kind, name_span, src, tuple(params or ()), decl.span)
 
     kinds = {A.ConstDecl: "constant", A.DefDecl: "def", A.PredDecl: "predicate",
              A.SpecDecl: "spec", A.PomdpDecl: "model"}

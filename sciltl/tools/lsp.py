@@ -2,8 +2,9 @@
 
 It checks a document each time it is opened, changed or saved and publishes the checker's
 diagnostics (with their spans and notes); it answers hover (a predicate's atoms, a spec's NNF and
-co-safe verdict, a variable's domain, a constant's value) and go-to-definition (constants, defs,
-predicates, specs, the model's variables, actions, states and observations). What it says comes
+co-safe verdict, a variable's domain, a constant's value), go-to-definition (constants, defs,
+predicates, specs, the model's variables, actions, states and observations) and the document's
+outline. What it says comes
 from ``sciltl.tools.analysis``; this module only speaks the protocol.
 
 It talks over stdin/stdout: point an editor's generic LSP client at ``sciltlc lsp`` for files
@@ -20,7 +21,7 @@ from pygls.workspace import TextDocument
 
 from sciltl._version import __version__
 from sciltl.errors import Diagnostic, Span
-from sciltl.tools.analysis import Analysis, analyze
+from sciltl.tools.analysis import MODEL_PARTS, Analysis, analyze
 
 
 class SciltlServer(LanguageServer):
@@ -135,7 +136,41 @@ def make_server() -> SciltlServer:
             return None
         return lsp.Location(uri=uri, range=_range(span, doc))
 
+    @server.feature(lsp.TEXT_DOCUMENT_DOCUMENT_SYMBOL)
+    def document_symbol(ls: SciltlServer,
+                        params: lsp.DocumentSymbolParams) -> list[lsp.DocumentSymbol]:
+        uri = params.text_document.uri
+        doc = ls.workspace.get_text_document(uri)
+        return outline(ls.analysis(uri), doc)
+
     return server
+
+
+_KINDS = {"constant": lsp.SymbolKind.Constant, "def": lsp.SymbolKind.Function,
+          "predicate": lsp.SymbolKind.Boolean, "spec": lsp.SymbolKind.Event,
+          "model": lsp.SymbolKind.Class, "variable": lsp.SymbolKind.Variable,
+          "action": lsp.SymbolKind.Method, "state": lsp.SymbolKind.EnumMember,
+          "observation": lsp.SymbolKind.EnumMember}
+
+
+def outline(a: Analysis, doc: TextDocument) -> list[lsp.DocumentSymbol]:
+    """The document's declarations for an editor's outline: constants, defs, predicates, specs
+    and the model, with the model's variables, actions, states and observations inside it."""
+    top: list[lsp.DocumentSymbol] = []
+    parts: list[lsp.DocumentSymbol] = []      # the model's, in declaration order
+    model: Optional[lsp.DocumentSymbol] = None
+    for sym in a.symbols.values():
+        name_range = _range(sym.span, doc)
+        item = lsp.DocumentSymbol(
+            name=sym.name, kind=_KINDS[sym.kind], detail=sym.kind,
+            range=_range(sym.decl, doc) if sym.decl is not None else name_range,
+            selection_range=name_range)
+        if sym.kind == "model":
+            model = item
+        (parts if sym.kind in MODEL_PARTS and model is not None else top).append(item)
+    if model is not None:
+        model.children = parts
+    return top
 
 
 def serve(stdin: Optional[BinaryIO] = None, stdout: Optional[BinaryIO] = None) -> None:

@@ -6,9 +6,13 @@
    no abstraction), run in a subprocess under a cap.
 2. The ``lydiasyft_counter`` and ``lydiasyft_random_lydia`` suites: total time of each backend
    (formulas both finish within the per-formula cap) and the ratio.
+3. ``--wide LO-HI``: every suite formula with LO to HI propositions (the random LydiaSyft ones of
+   15-19 are where a plain progression explodes), one row each: both backends' seconds under
+   the cap, side by side, and their ratio.
 
 Usage: python bench/bench_dfa.py [--cap 60] [--suite-cap 2] [--reps 50] [--skip-flat]
-       [--skip-suites]. Needs MONA for the MONA columns and $SCILTL_MATERIAL for the suites.
+       [--skip-suites] [--wide 15-19 [--wide-cap 30]]. Needs MONA for the MONA columns and
+       $SCILTL_MATERIAL for the suites.
 """
 from __future__ import annotations
 
@@ -31,7 +35,8 @@ from ltl_suites import SUITE_DIALECT, material_dir, parse, read_suite  # noqa: E
 from sciltl.compiler.automata import build_dfa, build_symbolic, mona  # noqa: E402
 from sciltl.compiler.frontend import compile_file  # noqa: E402
 from sciltl.errors import SciltlError  # noqa: E402
-from sciltl.core.ltl import And, Eventually, Not, Prop, Until, disj  # noqa: E402
+from sciltl.compiler.passes.nnf import to_nnf  # noqa: E402
+from sciltl.core.ltl import And, Eventually, Not, Prop, Until, disj, props  # noqa: E402
 
 PAPER_SPEC = "F located & F landed & (!landed U located)"
 
@@ -153,6 +158,45 @@ def suite_totals(suite: str, cap: float) -> None:
           flush=True)
 
 
+def wide_rows(lo: int, hi: int, cap: float) -> None:
+    """One row per suite formula with ``lo..hi`` propositions: seconds per backend, ratio."""
+    mat = material_dir()
+    if mat is None:
+        print("  SCILTL_MATERIAL not set, skipped")
+        return
+    print(f"  {'formula':<28} {'P':>3} {'native s':>9} {'MONA s':>9} {'native/MONA':>11}")
+    done = {"native": 0, "mona": 0}
+    ratios = []
+    n = 0
+    for suite in ("lydiasyft_counter", "lydiasyft_random_lydia"):
+        for e in read_suite(mat / f"{suite}.txt"):
+            f = parse(e.text, SUITE_DIALECT[suite])
+            k = len(props(f))
+            if not lo <= k <= hi:
+                continue
+            n += 1
+            # Same NNF as the pipeline feeds the backends (SEMANTICS §6).
+            g = to_nnf(f)
+            t = {b: capped_build(g, b, cap) for b in ("native", "mona")}
+            cells = []
+            for b in ("native", "mona"):
+                if t[b] is None:
+                    cells.append(f"{'> cap':>9}")
+                else:
+                    done[b] += 1
+                    cells.append(f"{t[b]:>9.2f}")
+            tn, tm = t["native"], t["mona"]
+            ratio = f"{tn / tm:>11.2f}" if tn is not None and tm is not None else f"{'-':>11}"
+            if tn is not None and tm is not None:
+                ratios.append(tn / tm)
+            print(f"  {suite[10:]}#{e.number:<17} {k:>3} {cells[0]} {cells[1]} {ratio}",
+                  flush=True)
+    med = statistics.median(ratios) if ratios else float("nan")
+    print(f"  {n} formulas; within {cap:g} s: native {done['native']}, MONA {done['mona']}; "
+          f"both {len(ratios)}, native/MONA median {med:.2f}, max "
+          f"{max(ratios) if ratios else float('nan'):.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--cap", type=float, default=60.0, help="cap for ltlf2dfa on the flat formula")
@@ -161,7 +205,19 @@ def main() -> None:
     ap.add_argument("--reps", type=int, default=50)
     ap.add_argument("--skip-flat", action="store_true")
     ap.add_argument("--skip-suites", action="store_true")
+    ap.add_argument("--wide", metavar="LO-HI", help="only the per-formula table of the suite "
+                    "formulas with LO..HI propositions (e.g. 15-19)")
+    ap.add_argument("--wide-cap", type=float, default=30.0,
+                    help="hard cap per formula and backend for --wide")
     args = ap.parse_args()
+    if args.wide:
+        try:
+            lo, hi = (int(x) for x in args.wide.split("-"))
+        except ValueError:
+            ap.error(f"--wide wants LO-HI, got {args.wide!r}")
+        print(f"suite formulas with {lo}-{hi} propositions, cap {args.wide_cap:g} s per backend:")
+        wide_rows(lo, hi, args.wide_cap)
+        return
 
     have_mona = mona.mona_path() is not None
     f = paper_formula()

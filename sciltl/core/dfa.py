@@ -287,7 +287,11 @@ def canonical_order(delta: np.ndarray, init: int, deadline: float | None = None)
         if not i & 63:      # a row can have 2**20 letters: a thousand rows take seconds
             check_deadline(deadline)
         # Targets in order of their first letter (dict keeps insertion order): the BFS order.
-        for t in dict.fromkeys(delta[order[i]].tolist()):
+        # Only the letters where the row changes target can bring a new one; on a wide
+        # alphabet the rows are long runs of a few targets.
+        row = delta[order[i]]
+        firsts = row[np.flatnonzero(row[1:] != row[:-1]) + 1].tolist() if row.size > 1 else []
+        for t in dict.fromkeys([int(row[0])] + firsts if row.size else []):
             if t not in pos:
                 pos[t] = len(order)
                 order.append(t)
@@ -320,20 +324,46 @@ _REFINE_ENTRIES = 1 << 23
 
 def _refine(block: np.ndarray, d: np.ndarray, deadline: float | None) -> np.ndarray:
     """One round of Moore's refinement: states grouped by their block and the blocks of their
-    successors on every letter (group ids in the order of ``np.unique``).
+    successors on every letter (group ids in no particular order; callers renumber).
 
     Refining by the letters slice by slice gives the same groups as refining by the whole row
-    at once: states agree on every slice iff they agree on the row."""
+    at once: states agree on every slice iff they agree on the row. Within a slice, rows are
+    grouped by a 64-bit hash of their successor blocks (one multiply-add per entry, where a
+    row-wise ``np.unique`` sorts whole rows); each state is then compared with its group's
+    first member, and a slice where a hash collided is grouped exactly instead. The groups are
+    therefore always the exact ones, whatever the hash weights."""
     n, n_letters = d.shape
     width = max(1, _REFINE_ENTRIES // max(n, 1))
+    weights = _hash_weights(n_letters)
     cur = block
     for j in range(0, n_letters, width):
         if j:
             check_deadline(deadline)
-        sig = np.concatenate([cur[:, None], block[d[:, j:j + width]]], axis=1)
+        sub = block[d[:, j:j + width]]
+        with np.errstate(over="ignore"):    # the hash wraps modulo 2**64, on purpose
+            h = (sub.astype(np.uint64) * weights[j:j + width]).sum(axis=1, dtype=np.uint64)
+        key = np.stack([cur.astype(np.uint64), h], axis=1)
+        _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+        inv = inv.ravel()
+        rep = first[inv]
+        if (cur[rep] == cur).all() and (sub[rep] == sub).all():
+            cur = inv
+            continue
+        sig = np.concatenate([cur[:, None], sub], axis=1)
         _, inv = np.unique(sig, axis=0, return_inverse=True)
         cur = inv.ravel()
     return cur
+
+
+_WEIGHTS: list[np.ndarray] = []
+
+
+def _hash_weights(n: int) -> np.ndarray:
+    """``n`` odd 64-bit weights of the row hash, from a fixed seed (they change no result)."""
+    if not _WEIGHTS or _WEIGHTS[0].size < n:
+        rng = np.random.default_rng(0x5C1F7)
+        _WEIGHTS[:] = [rng.integers(0, 1 << 63, size=max(n, 1), dtype=np.uint64) * 2 + 1]
+    return _WEIGHTS[0][:n]
 
 
 def minimize_arrays(delta: np.ndarray, accepting: np.ndarray, init: int,

@@ -18,7 +18,7 @@ from sciltl.experiments.episodes import EpisodeResult
 from sciltl.experiments.executors import ExperimentResult, iter_episodes
 from sciltl.experiments.figures import is_binf_spec, plot_atoms, plot_figure1
 from sciltl.experiments.stats import format_summary
-from sciltl.experiments.store import RunStore, write_json_atomic
+from sciltl.experiments.store import RunStore, model_file, write_json_atomic
 from sciltl.runtime.controller import decision_flags, search_warnings
 from sciltl.runtime.labeling_eval import compile_labeling
 from sciltl.runtime.product import ACCEPTED
@@ -61,7 +61,10 @@ def run_settings(args: argparse.Namespace, c: CompiledSpec) -> dict:
     How the runs are spread (``--jobs``, ``--scheduler``) is not part of it."""
     return {"file": os.path.abspath(args.file), "file_sha256": _file_digest(args.file),
             "model": os.path.abspath(args.model) if args.model else None,
-            "model_sha256": _file_digest(args.model), "spec": c.name,
+            "model_sha256": _file_digest(args.model),
+            # The file a `model "..."` line names decides the results too (without it, --resume
+            # mixed runs of two models).
+            "model_file": model_file(c.program.model), "spec": c.name,
             "set": parse_sets(args.set), "backend": c.backend, "eps": args.eps,
             "runs": args.runs, "seed": args.seed, "horizon": args.horizon,
             **settings_of(args).as_dict()}

@@ -20,9 +20,9 @@ from pygments.token import (Comment, Keyword, Name, Number, Operator, Punctuatio
 # Words that open a top-level declaration.
 DECLARATIONS = ("const", "def", "model", "pred", "spec", "pomdp")
 # Words of a pomdp block.
-MODEL_KEYWORDS = ("reachable", "var", "states", "actions", "observations", "init", "uniform",
-                  "where", "action", "requires", "every", "step", "identity", "observe", "after",
-                  "when", "otherwise")
+MODEL_KEYWORDS = ("reachable", "var", "states", "actions", "observations", "range", "init",
+                  "uniform", "weights", "where", "action", "requires", "every", "step",
+                  "identity", "observe", "after", "when", "otherwise")
 # Words of expressions.
 EXPR_KEYWORDS = ("if", "then", "else", "in", "given")
 CONSTANTS = ("true", "false")

@@ -23,10 +23,10 @@ def cmd_dfa(args: argparse.Namespace) -> int:
     legend = c.legend()
     did = False
     if args.svg:
-        render.render(c.dfa, args.svg, fmt="svg", legend=legend)
+        render.render(c.dfa, args.svg, fmt="svg", legend=legend, timeout=args.timeout)
         did = True
     if args.png:
-        render.render(c.dfa, args.png, fmt="png", legend=legend)
+        render.render(c.dfa, args.png, fmt="png", legend=legend, timeout=args.timeout)
         did = True
     if args.json:
         d = render.to_json(c.dfa, legend)

@@ -5,6 +5,8 @@ notebook display finds it too; its names are re-exported here.
 """
 from __future__ import annotations
 
+import shutil
+import subprocess
 from pathlib import Path
 
 from sciltl.core.dfa import DFA
@@ -15,24 +17,33 @@ from sciltl.errors import SciltlError
 FORMATS = ("svg", "png")
 
 
-def render(dfa: DFA, path: str | Path, fmt: str = "svg", legend: dict[str, str] | None = None
-           ) -> Path:
-    """Write the drawing to ``path`` as SVG or PNG (needs Graphviz's ``dot``)."""
-    import graphviz   # lazy: only drawing needs it, and every sciltlc start would pay for it
-
+def render(dfa: DFA, path: str | Path, fmt: str = "svg", legend: dict[str, str] | None = None,
+           timeout: float | None = None) -> Path:
+    """Write the drawing to ``path`` as SVG or PNG (needs Graphviz's ``dot``), within
+    ``timeout`` seconds: Graphviz's layout ran over 120 s on a DFA over 8 propositions, so
+    ``sciltlc dfa --svg`` gives it the ``--timeout`` the construction had. Nothing is written
+    unless the drawing is complete."""
     if fmt not in FORMATS:
         raise SciltlError(f"unknown drawing format {fmt!r} (choose from {', '.join(FORMATS)})")
-    src = graphviz.Source(to_dot(dfa, legend))
-    try:
-        data = src.pipe(format=fmt)
-    except graphviz.ExecutableNotFound:
+    exe = shutil.which("dot")
+    if exe is None:
         raise SciltlError("drawing the DFA needs Graphviz's `dot` program, which is not on PATH: "
-                          "apt-get install graphviz (or write --dot text instead)") from None
-    except graphviz.CalledProcessError as e:
-        raise SciltlError(f"Graphviz `dot` failed: {e.stderr.decode(errors='replace').strip()}"
-                          ) from None
+                          "apt-get install graphviz (or write --dot text instead)")
+    text = to_dot(dfa, legend)
+    try:
+        res = subprocess.run([exe, f"-T{fmt}"], input=text.encode("utf-8"), capture_output=True,
+                             timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise SciltlError(f"Graphviz `dot` did not finish drawing the DFA ({dfa.n_states} states) "
+                          f"within {timeout:g} s; raise --timeout, or write --dot text "
+                          f"instead") from None
+    if res.returncode != 0:
+        raise SciltlError(f"Graphviz `dot` failed: {res.stderr.decode(errors='replace').strip()}")
     path = Path(path)
-    path.write_bytes(data)
+    try:
+        path.write_bytes(res.stdout)
+    except OSError as e:
+        raise SciltlError(f"cannot write {path}: {e.strerror or e}") from None
     return path
 
 

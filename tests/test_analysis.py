@@ -92,3 +92,19 @@ def test_analysis_of_a_parametric_predicate():
     h, _ = a.hover(*_pos(text, "found(2)"))
     assert "predicate family `found(k)`" in h
     assert a.definition(*_pos(text, "found(2)")).line == 3
+
+
+BAD = sorted(p for p in (ROOT / "tests" / "bad").glob("*.sciltl") if not p.name.startswith("_"))
+
+
+@pytest.mark.parametrize("path", BAD, ids=lambda p: p.name)
+def test_analysis_of_every_bad_input_reports_instead_of_raising(path):
+    """What an editor may hold: every input of tests/bad gives diagnostics, never an exception,
+    and each diagnostic in the file points inside its text."""
+    text = path.read_bytes().decode("utf-8", errors="replace")
+    a = analyze(text, str(path))
+    assert a.diagnostics and a.program is None
+    lines = text.splitlines() or [""]
+    for d in a.diagnostics:
+        if d.span is not None and d.span.file == str(path) and d.span.line > 0:
+            assert 1 <= d.span.line <= len(lines) + 1, (d.message, d.span)

@@ -12,11 +12,16 @@ rich display can use it.
 from __future__ import annotations
 
 import html
+import shutil
+import subprocess
 from typing import Iterable, Protocol
 
 import numpy as np
 
 Cube = tuple[int, int]  # (care mask, value bits), as in sciltl.core.dfa
+
+# Seconds a notebook waits for Graphviz to draw a DFA before it shows the text instead.
+DRAW_TIMEOUT = 10.0
 
 
 class Automaton(Protocol):
@@ -158,14 +163,17 @@ def to_dot(dfa: Automaton, legend: dict[str, str] | None = None, name: str = "df
     return body + "}\n"
 
 
-def svg(dfa: Automaton, legend: dict[str, str] | None = None) -> str | None:
-    """The drawing as SVG text, or None when the ``graphviz`` package or Graphviz's ``dot``
-    program is missing (a notebook then shows the text summary instead)."""
-    try:
-        import graphviz   # lazy: only drawing needs it
-    except ImportError:
+def svg(dfa: Automaton, legend: dict[str, str] | None = None,
+        timeout: float = DRAW_TIMEOUT) -> str | None:
+    """The drawing as SVG text, or None when Graphviz's ``dot`` program is missing, fails or
+    takes more than ``timeout`` seconds (its layout can take minutes on a wide automaton): a
+    notebook then shows the text summary instead of waiting."""
+    exe = shutil.which("dot")
+    if exe is None:
         return None
     try:
-        return graphviz.Source(to_dot(dfa, legend)).pipe(format="svg").decode("utf-8")
-    except (graphviz.ExecutableNotFound, graphviz.CalledProcessError):
+        res = subprocess.run([exe, "-Tsvg"], input=to_dot(dfa, legend).encode("utf-8"),
+                             capture_output=True, timeout=timeout)
+    except (subprocess.TimeoutExpired, OSError):
         return None
+    return res.stdout.decode("utf-8") if res.returncode == 0 else None

@@ -39,6 +39,11 @@ def test_bounds_are_refused_past_the_limit():
         compile_text(COUNTER + "spec s := G[<=10001] a;")
     with pytest.raises(SciltlError, match=r"the bound of `U\[<=k\]` must be >= 0"):
         compile_text(COUNTER + "spec s := a U[<=-1] b;")
+    with pytest.raises(SciltlError, match=r"the bound 101 of `U\[<=k\]` is too large \(at most "
+                                          r"100: it is unrolled"):
+        compile_text(COUNTER + "spec s := a U[<=101] b;")
+    for spec in ("a U[<=100] top", "X[100] top"):      # the limit itself compiles
+        assert compile_text(COUNTER + f"spec s := {spec};", backend="native").dfa.n_states > 100
 
 
 HIDDEN = """pomdp m { var h : 0..3; action go { } observations o; observe { otherwise => o; } }

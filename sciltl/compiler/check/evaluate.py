@@ -28,7 +28,10 @@ from sciltl.errors import Diagnostic, SciltlError, Span
 # so the limit keeps the worst expression within ~6 s.
 MAX_EXPANSION = 10_000
 MAX_CALL_DEPTH = 64
-MAX_BOUND = 10_000        # the largest k of F[<=k], G[<=k], U[<=k] and X[k]
+MAX_BOUND = 10_000        # the largest k of F[<=k] and G[<=k] (whole nodes until the backends)
+# U[<=k] and X[k] are unrolled here into k nested levels, which the recursive passes after the
+# checker (NNF, printing) must stay within Python's stack for.
+MAX_UNROLLED = 100
 BUILTINS = ("min", "max", "abs", "div", "pow", "exp", "sqrt", "log")
 
 
@@ -539,7 +542,8 @@ class Evaluator:
             raise self.err(f"a temporal operator needs a formula, not {self.kind_name(v)}", node)
         return v
 
-    def _bound(self, e: A.Bounded | A.BoundedUntil, sc: Scope, shown: str) -> int:
+    def _bound(self, e: A.Bounded | A.BoundedUntil, sc: Scope, shown: str,
+               limit: int = MAX_BOUND) -> int:
         if not sc.temporal:
             raise self.err(f"`{shown}` is a temporal operator: it can only be used in a spec, "
                            f"not in {sc.where}", e)
@@ -547,14 +551,16 @@ class Evaluator:
         self.expect(k, ("int",), e.bound, f"the bound of `{shown}`")
         if int(k.data) < 0:
             raise self.err(f"the bound of `{shown}` must be >= 0, not {int(k.data)}", e.bound)
-        if int(k.data) > MAX_BOUND:
+        if int(k.data) > limit:
+            why = "" if limit == MAX_BOUND else (": it is unrolled into nested operators by "
+                                                 "the checker")
             raise self.err(f"the bound {int(k.data)} of `{shown}` is too large (at most "
-                           f"{MAX_BOUND})", e.bound)
+                           f"{limit}{why})", e.bound)
         return int(k.data)
 
     def _Bounded(self, e: A.Bounded, sc: Scope) -> V:
         shown = "X[k]" if e.op == "X" else f"{e.op}[<=k]"
-        k = self._bound(e, sc, shown)
+        k = self._bound(e, sc, shown, MAX_UNROLLED if e.op == "X" else MAX_BOUND)
         f = self._formula(self._bool_or_formula(self.ev(e.arg, sc), e.arg), e.arg)
         if e.op == "F":
             return V("ltl", ltl.BoundedEventually(k, f, span=e.span))
@@ -567,7 +573,7 @@ class Evaluator:
         return V("ltl", out)
 
     def _BoundedUntil(self, e: A.BoundedUntil, sc: Scope) -> V:
-        k = self._bound(e, sc, "U[<=k]")
+        k = self._bound(e, sc, "U[<=k]", MAX_UNROLLED)
         a = self._formula(self._bool_or_formula(self.ev(e.left, sc), e.left), e.left)
         b = self._formula(self._bool_or_formula(self.ev(e.right, sc), e.right), e.right)
         # a U[<=k] b: b within k steps, a at every position before it. Unrolled here, from the

@@ -46,6 +46,11 @@ CASES = {
         "pomdp", pomdp(4000, 2, 1, "T: * : * : * 0.00025\n"), r"MAX_TABLE_ENTRIES"),
     "pomdp uniform matrix 4096 states": (
         "pomdp", pomdp(4096, 1, 1, "T: * uniform\n"), r"MAX_TABLE_ENTRIES"),
+    "pomdp identity over 4,000,000 states": (
+        "pomdp", pomdp(4000000, 1, 1, "T: * identity\n"), r"MAX_TABLE_ENTRIES"),
+    "pomdp 4096 actions x 1024 states x 2 observations": (
+        "pomdp", pomdp(1024, 4096, 2), r"MAX_TABLE_ENTRIES"),
+    "pomdp 5000 actions": ("pomdp", pomdp(2, 5000, 1), r"MAX_ACTIONS"),
     "yaml range 0..10**12": (
         "yaml", YAML_PRODUCT.format(doms="  x: {min: 0, max: 1000000000000}\n").encode(),
         r"1,000,000,000,001 values.*MAX_STATES"),
@@ -120,9 +125,9 @@ def test_bad_input_is_a_clean_error_within_limits(runner, name):
 
 
 def test_a_large_pomdp_within_the_limits_loads(runner):
-    # One action, 300,000 states, identity moves: inside every limit, so it must load (the
-    # reader spends ~7 us a written row: 1,048,576 rows, its limit, take 7-10 s).
-    ans = runner.run("pomdp", pomdp(300000, 1, 1, "T: 0 identity\nO: 0 uniform\n"))
+    # One action, 262,144 states (the reader's limit of written rows), identity moves: inside
+    # every limit, so it must load, within the time limit.
+    ans = runner.run("pomdp", pomdp(262144, 1, 1, "T: 0 identity\nO: 0 uniform\n"))
     assert ans["outcome"] == "accepted", ans
 
 

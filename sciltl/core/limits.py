@@ -2,15 +2,17 @@
 
 One place for the limits, so the ``.POMDP`` reader, the YAML reader and the inline-model builder
 refuse the same sizes with the same words (docs/reliability.md lists them). Each limit is chosen
-so that the largest model it admits still loads within seconds and a few hundred MiB: the dense
-observation array is ``A·S·Z`` float64s, so ``MAX_TABLE_ENTRIES`` of them is 128 MiB.
+so that the largest model it admits still loads within seconds (a few on a loaded 2-core machine;
+the fuzzer's long mode found 10 s at 16 million entries) and a few hundred MiB: the dense
+observation array is ``A·S·Z`` float64s, so ``MAX_TABLE_ENTRIES`` of them is 32 MiB, and the
+checks that run once per action and state see at most that many rows.
 """
 from __future__ import annotations
 
 MAX_STATES = 1 << 22            # 4,194,304 states
-MAX_ACTIONS = 1 << 16           # 65,536 actions
+MAX_ACTIONS = 1 << 12           # 4,096 actions (some checks loop over actions in Python)
 MAX_OBSERVATIONS = 1 << 16      # 65,536 observations
-MAX_TABLE_ENTRIES = 1 << 24     # 16,777,216 entries in O (A·S·Z) or stored in T
+MAX_TABLE_ENTRIES = 1 << 22     # 4,194,304 entries in O (A·S·Z)
 MAX_COUNT_DIGITS = 18           # a count written with more digits cannot be below any limit
 
 

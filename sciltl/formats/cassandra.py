@@ -47,8 +47,9 @@ _TOKEN = re.compile(r"[^\s:#]+|:")
 # quadratically (a 100 KB file took minutes).
 _NUMBER = re.compile(r"[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\Z")
 _INT = re.compile(r"[0-9]+\Z")
-# Entries the reader may write into its transition rows (dicts, ~100 bytes an entry): a quarter
-# of MAX_TABLE_ENTRIES keeps the worst wildcard file (``T: * uniform``) under ~500 MiB.
+# Entries the reader may write into its transition rows (dicts: ~100 bytes and 7-30 us an entry,
+# the slow end on a loaded machine): a sixteenth of MAX_TABLE_ENTRIES (262,144) keeps the worst
+# file (``T: * identity`` over 262,144 states) within a few seconds.
 MAX_WRITTEN = MAX_TABLE_ENTRIES // 16
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-.+']*\Z")
 _MOST = {"states": (MAX_STATES, "MAX_STATES"), "actions": (MAX_ACTIONS, "MAX_ACTIONS"),

@@ -216,3 +216,9 @@ def test_init_weights_and_integer_observations():
         compile_text(SONAR.replace("min(dist(x, t) + 1, 3)", "dist(x, t) + 1"))
     with pytest.raises(SciltlError, match="weights must be >= 0"):
         compile_text(SONAR.replace("init weights t + 1", "init weights t - 2"))
+
+
+def test_the_python_controller_refuses_did_too():
+    import sciltl
+    with pytest.raises(SciltlError, match="solve_spec"):
+        sciltl.controller(compile_text(ROCK), sims=10)

@@ -108,3 +108,15 @@ def test_analysis_of_every_bad_input_reports_instead_of_raising(path):
     for d in a.diagnostics:
         if d.span is not None and d.span.file == str(path) and d.span.line > 0:
             assert 1 <= d.span.line <= len(lines) + 1, (d.message, d.span)
+
+
+def test_completions():
+    text = TIGER.read_text(encoding="utf-8")
+    a = analyze(text, str(TIGER))
+    line, col = _pos(text, "pred opened", offset=3)        # after `pre`
+    assert ("pred", "keyword") in a.completions(line, col)
+    line, col = _pos(text, "U sure", offset=3)            # after `s` of `sure`
+    found = dict(a.completions(line, col))
+    assert found["sure"] == "predicate" and found["safe"] == "predicate"
+    assert found["states"] == "keyword" and found["spec"] == "keyword"
+    assert "mission" not in found

@@ -40,7 +40,7 @@ def test_the_grammar_words_are_found():
 
 
 def test_lexer_keywords_are_the_grammar_keywords():
-    from sciltl.tools.lexer import KEYWORDS
+    from sciltl.tools.keywords import KEYWORDS
 
     # `did` is lexed as a builtin (it is one only before `(`), the others as keywords.
     assert set(KEYWORDS) | {"did"} == GRAMMAR_WORDS

@@ -276,3 +276,25 @@ def test_outline(client):
     line = _pos(text, "pred sure")[0]
     assert sure["range"]["start"] == {"line": line, "character": 0}
     assert sure["selectionRange"]["start"] == {"line": line, "character": 5}
+
+
+def test_completion(client):
+    """While a line is typed the text does not parse: completion offers what the file declared
+    when it last did."""
+    text = TIGER.read_text(encoding="utf-8")
+    uri = TIGER.as_uri()
+    client.notify("textDocument/didOpen", {"textDocument": {
+        "uri": uri, "languageId": "sciltl", "version": 1, "text": text}})
+    assert client.diagnostics(uri, 1) == []
+    typed = "spec more := F sa"
+    line = text.count("\n")
+    client.notify("textDocument/didChange", {
+        "textDocument": {"uri": uri, "version": 2},
+        "contentChanges": [{"range": {"start": {"line": line, "character": 0},
+                                      "end": {"line": line, "character": 0}},
+                            "text": typed}]})
+    assert client.diagnostics(uri, 2)                # a syntax error, for now
+    res = client.request("textDocument/completion", {
+        "textDocument": {"uri": uri}, "position": {"line": line, "character": len(typed)}})
+    labels = {i["label"]: i["detail"] for i in res["items"]}
+    assert labels == {"safe": "predicate"}

@@ -25,12 +25,16 @@ from sciltl.compiler.syntax.parser import parse
 from sciltl.core.ltl import to_text
 from sciltl.core.model import Model
 from sciltl.errors import Diagnostic, SciltlError, Span, ordered
+from sciltl.tools.keywords import KEYWORDS
 
 _WORD = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 # How much of a predicate a hover lists: its first atoms, and the first terms of each.
 MAX_ATOMS = 8
 MAX_TERMS = 6
 
+
+# The words a completion offers besides the declared names: the grammar's keywords and `did`.
+COMPLETION_WORDS = tuple(sorted(set(KEYWORDS) | {"did"}))
 
 # The kinds of name declared inside a model (the rest are top-level declarations).
 MODEL_PARTS = ("variable", "action", "state", "observation")
@@ -127,6 +131,23 @@ class Analysis:
             return None
         return "\n\n".join(p for p in parts if p), span
 
+    def completions(self, line: int, col: int,
+                    symbols: Optional[dict[str, Symbol]] = None) -> list[tuple[str, str]]:
+        """What may be typed at a position, as (name, kind): the declared names (``symbols``,
+        by default this text's) and the language's keywords that start with the word being
+        typed (all of them between words)."""
+        if symbols is None:
+            symbols = self.symbols
+        prefix = ""
+        lines = self.lines
+        if 0 <= line < len(lines):
+            m = re.search(r"[A-Za-z_][A-Za-z0-9_]*$", lines[line][:col])
+            prefix = m.group() if m else ""
+        out = [(n, sym.kind) for n, sym in symbols.items() if n.startswith(prefix)]
+        out += [(k, "keyword") for k in COMPLETION_WORDS
+                if k.startswith(prefix) and k not in symbols]
+        return out
+
     # ---- hover texts ---------------------------------------------------------------------
     def _pred_text(self, name: str) -> str:
         prog = self.program
@@ -140,8 +161,11 @@ class Analysis:
             s = prog.specs[name]
             ab = abstract(s.nnf)
             props = ", ".join(f"`{p}`" for p in ab.props) or "none"
+            # the checker's notes about this spec (what it simplifies to, ...)
+            notes = [n for n in getattr(prog, "notes", []) if f"spec `{name}`" in n]
             return (f"spec `{name}`: **co-safe**\n\nNNF: `{to_text(s.nnf)}`\n\n"
-                    f"{len(ab.props)} proposition{'s' if len(ab.props) != 1 else ''}: {props}")
+                    f"{len(ab.props)} proposition{'s' if len(ab.props) != 1 else ''}: {props}"
+                    + "".join(f"\n\nnote: {n}" for n in notes))
         # The checker reports each violation of the co-safe fragment as "spec `name`: ...".
         mine = [d.message for d in self.diagnostics
                 if d.message.startswith(f"spec `{name}`")]

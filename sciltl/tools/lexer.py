@@ -5,11 +5,12 @@
     from sciltl.tools.lexer import SciltlLexer
     html = highlight(open("examples/tiger.sciltl").read(), SciltlLexer(), HtmlFormatter())
 
-The token rules follow ``grammar/sciltl.lark``: its keywords are the lists below (the tests check
-that they match the grammar's), and the single letters ``X F G U R W`` are temporal operators
-only where the grammar reads them so (not followed by a name character), ``b``/``E`` before
-``[``, ``P``/``did`` before ``(`` and ``T``/``O`` before ``=`` are the builtin belief,
-expectation, probability, action and table forms; any other name before ``(`` is a call.
+The token rules follow ``grammar/sciltl.lark``: its keywords are those of
+``sciltl.tools.keywords`` (the tests check them against the grammar), and the single letters
+``X F G U R W`` are temporal operators only where the grammar reads them so (not followed by a
+name character), ``b``/``E`` before ``[``, ``P``/``did`` before ``(`` and ``T``/``O`` before
+``=`` are the builtin belief, expectation, probability, action and table forms; any other name
+before ``(`` is a call.
 """
 from __future__ import annotations
 
@@ -17,21 +18,8 @@ from pygments.lexer import RegexLexer, bygroups, words
 from pygments.token import (Comment, Keyword, Name, Number, Operator, Punctuation, String,
                             Whitespace)
 
-# Words that open a top-level declaration.
-DECLARATIONS = ("const", "def", "model", "pred", "spec", "pomdp")
-# Words of a pomdp block.
-MODEL_KEYWORDS = ("reachable", "var", "states", "actions", "observations", "range", "init",
-                  "uniform", "weights", "where", "action", "requires", "every", "step",
-                  "identity", "observe", "after", "when", "otherwise")
-# Words of expressions.
-EXPR_KEYWORDS = ("if", "then", "else", "in", "given")
-CONSTANTS = ("true", "false")
-# Operators written as words (the grammar's QUANT, OR, AND and NOT terminals).
-WORD_OPERATORS = ("and", "or", "not", "any", "all")
-# Single-letter temporal operators (TEMPORAL, UNTIL, BOUNDED, BOUNDED_U, NEXT_K).
-TEMPORAL = ("X", "F", "G", "U", "R", "W")
-
-KEYWORDS = DECLARATIONS + MODEL_KEYWORDS + EXPR_KEYWORDS + CONSTANTS + WORD_OPERATORS
+from sciltl.tools.keywords import (CONSTANTS, DECLARATIONS, EXPR_KEYWORDS, MODEL_KEYWORDS,
+                                   WORD_OPERATORS)
 
 _NAME = r"[A-Za-z_][A-Za-z0-9_]*"
 

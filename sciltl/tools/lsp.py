@@ -3,8 +3,8 @@
 It checks a document each time it is opened, changed or saved and publishes the checker's
 diagnostics (with their spans and notes); it answers hover (a predicate's atoms, a spec's NNF and
 co-safe verdict, a variable's domain, a constant's value), go-to-definition (constants, defs,
-predicates, specs, the model's variables, actions, states and observations) and the document's
-outline. What it says comes
+predicates, specs, the model's variables, actions, states and observations), completion of
+declared names and keywords, and the document's outline. What it says comes
 from ``sciltl.tools.analysis``; this module only speaks the protocol.
 
 It talks over stdin/stdout: point an editor's generic LSP client at ``sciltlc lsp`` for files
@@ -21,7 +21,7 @@ from pygls.workspace import TextDocument
 
 from sciltl._version import __version__
 from sciltl.errors import Diagnostic, Span
-from sciltl.tools.analysis import MODEL_PARTS, Analysis, analyze
+from sciltl.tools.analysis import MODEL_PARTS, Analysis, Symbol, analyze
 
 
 class SciltlServer(LanguageServer):
@@ -31,12 +31,17 @@ class SciltlServer(LanguageServer):
         super().__init__("sciltl", __version__,
                          text_document_sync_kind=lsp.TextDocumentSyncKind.Incremental)
         self.analyses: dict[str, Analysis] = {}
+        # The names of each document's last text that parsed: while a line is being typed
+        # the text rarely parses, and completion still offers what the file declares.
+        self.names: dict[str, dict[str, Symbol]] = {}
 
     def refresh(self, uri: str) -> Analysis:
         """Check the document's current text and publish its diagnostics."""
         doc = self.workspace.get_text_document(uri)
         a = analyze(doc.source, _file_of(uri))
         self.analyses[uri] = a
+        if a.symbols:
+            self.names[uri] = a.symbols
         self.text_document_publish_diagnostics(lsp.PublishDiagnosticsParams(
             uri=uri, version=doc.version,
             diagnostics=[to_lsp_diagnostic(d, a, doc) for d in a.diagnostics]))
@@ -111,6 +116,7 @@ def make_server() -> SciltlServer:
     def did_close(ls: SciltlServer, params: lsp.DidCloseTextDocumentParams) -> None:
         uri = params.text_document.uri
         ls.analyses.pop(uri, None)
+        ls.names.pop(uri, None)
         ls.text_document_publish_diagnostics(lsp.PublishDiagnosticsParams(uri=uri,
                                                                           diagnostics=[]))
 
@@ -136,6 +142,18 @@ def make_server() -> SciltlServer:
             return None
         return lsp.Location(uri=uri, range=_range(span, doc))
 
+    @server.feature(lsp.TEXT_DOCUMENT_COMPLETION)
+    def completion(ls: SciltlServer, params: lsp.CompletionParams) -> lsp.CompletionList:
+        uri = params.text_document.uri
+        doc = ls.workspace.get_text_document(uri)
+        line, col = _position(doc, params.position)
+        a = ls.analysis(uri)
+        names = a.symbols or ls.names.get(uri, {})
+        items = [lsp.CompletionItem(label=name, detail=kind,
+                                    kind=_COMPLETION_KINDS.get(kind, lsp.CompletionItemKind.Text))
+                 for name, kind in a.completions(line, col, names)]
+        return lsp.CompletionList(is_incomplete=False, items=items)
+
     @server.feature(lsp.TEXT_DOCUMENT_DOCUMENT_SYMBOL)
     def document_symbol(ls: SciltlServer,
                         params: lsp.DocumentSymbolParams) -> list[lsp.DocumentSymbol]:
@@ -151,6 +169,14 @@ _KINDS = {"constant": lsp.SymbolKind.Constant, "def": lsp.SymbolKind.Function,
           "model": lsp.SymbolKind.Class, "variable": lsp.SymbolKind.Variable,
           "action": lsp.SymbolKind.Method, "state": lsp.SymbolKind.EnumMember,
           "observation": lsp.SymbolKind.EnumMember}
+
+
+_COMPLETION_KINDS = {
+    "constant": lsp.CompletionItemKind.Constant, "def": lsp.CompletionItemKind.Function,
+    "predicate": lsp.CompletionItemKind.Variable, "spec": lsp.CompletionItemKind.Event,
+    "model": lsp.CompletionItemKind.Class, "variable": lsp.CompletionItemKind.Field,
+    "action": lsp.CompletionItemKind.Method, "state": lsp.CompletionItemKind.EnumMember,
+    "observation": lsp.CompletionItemKind.EnumMember, "keyword": lsp.CompletionItemKind.Keyword}
 
 
 def outline(a: Analysis, doc: TextDocument) -> list[lsp.DocumentSymbol]:

@@ -153,13 +153,13 @@ def _pool_episodes(model, cl, dfa, settings, todo: Iterable[int], seed: int, hor
                 p.join()
         if not broken:
             return
-        if broken:
-            for i in retry:
-                deaths[i] = deaths.get(i, 0) + 1
-            worst = max(retry, key=lambda i: deaths[i])
-            if deaths[worst] > MAX_WORKER_DEATHS:
-                raise SciltlError(f"worker processes died {deaths[worst]} times while episode "
-                                  f"{worst} was running or waiting (out of memory? killed?)")
+        # The episodes in flight when the pool broke are counted: one of them killed it.
+        for i in retry:
+            deaths[i] = deaths.get(i, 0) + 1
+        worst = max(retry, key=lambda i: deaths[i])
+        if deaths[worst] > MAX_WORKER_DEATHS:
+            raise SciltlError(f"worker processes died {deaths[worst]} times while episode "
+                              f"{worst} was running (out of memory? killed?)")
 
 
 @dataclass

@@ -10,7 +10,8 @@ import stat
 import numpy as np
 import pytest
 
-from sciltl.compiler.automata import build_dfa, build_symbolic, mona, resolve_backend
+from sciltl.compiler.automata import (
+    AUTO_NATIVE_MAX_PROPS, build_dfa, build_symbolic, mona, resolve_backend)
 from sciltl.core.dfa import (
     DFA, SymbolicDFA, distinguishing_word, equivalent, isomorphism, minimize_arrays,
     symbolic_distinguishing_word)
@@ -358,6 +359,7 @@ def test_unknown_backend() -> None:
 def test_mona_missing(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(mona, "mona_path", lambda: None)
     assert resolve_backend("auto") == "native"
+    assert resolve_backend("auto", AUTO_NATIVE_MAX_PROPS + 1) == "native"
     assert build_dfa(PAPER).n_states == 4           # auto falls back to native
     with pytest.raises(SciltlError, match="apt-get install mona"):
         build_dfa(PAPER, "mona")
@@ -505,3 +507,13 @@ def test_native_timeout_covers_products_and_minimization():
     except SciltlError as e:
         assert "timeout" in str(e)
     assert _time.monotonic() - t0 < 5.0
+
+
+@pytest.mark.skipif(mona.mona_path() is None, reason="MONA is not installed (apt-get install mona)")
+def test_auto_chooses_by_the_number_of_propositions() -> None:
+    # docs/dfa.md: native on small alphabets, MONA on wide ones; the DFA is the same either way.
+    assert resolve_backend("auto", 2) == "native"
+    assert resolve_backend("auto", AUTO_NATIVE_MAX_PROPS) == "native"
+    assert resolve_backend("auto", AUTO_NATIVE_MAX_PROPS + 1) == "mona"
+    assert resolve_backend("auto") == "mona"          # size unknown: MONA, as before
+    assert resolve_backend("mona", 2) == "mona" and resolve_backend("native", 30) == "native"

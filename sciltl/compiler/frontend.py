@@ -131,7 +131,7 @@ def compile_program(program: CheckedProgram, spec: Optional[str] = None, backend
     tolerances up to ``max(eps, PRUNE_EPS)``), which never makes the DFA larger."""
     s = select_spec(program, spec)
     ab = abstract(s.nnf)
-    chosen = resolve_backend(backend)
+    chosen = resolve_backend(backend, len(ab.props))
     # The runtime labels beliefs in the abstraction's order; the DFA must read letters so.
     dfa = build_dfa(ab.formula, backend=chosen, timeout=timeout).with_props(ab.props)
     pruned = 0

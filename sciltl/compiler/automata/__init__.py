@@ -17,12 +17,22 @@ from sciltl.compiler.automata import mona, native
 
 BACKENDS = ("auto", "native", "mona")
 
+# ``auto`` takes the native construction up to this many propositions and MONA (when installed)
+# above: measured side by side (docs/dfa.md, ``bench/bench_dfa.py --wide``), the two are close
+# on small alphabets, where native saves MONA's process start, and MONA's BDD transitions win
+# on wide ones, where native's explicit table has 2**P columns per state.
+AUTO_NATIVE_MAX_PROPS = 12
 
-def resolve_backend(backend: str = "auto") -> str:
-    """``auto`` is ``mona`` when MONA is on PATH, else ``native``."""
+
+def resolve_backend(backend: str = "auto", n_props: int | None = None) -> str:
+    """The backend that ``backend`` names. ``auto`` is ``native`` for at most
+    ``AUTO_NATIVE_MAX_PROPS`` propositions (when ``n_props`` is known) or when MONA is not on
+    PATH, else ``mona``."""
     if backend not in BACKENDS:
         raise SciltlError(f"unknown DFA backend {backend!r} (choose from {', '.join(BACKENDS)})")
     if backend == "auto":
+        if n_props is not None and n_props <= AUTO_NATIVE_MAX_PROPS:
+            return "native"
         return "mona" if mona.mona_path() else "native"
     return backend
 
@@ -48,7 +58,7 @@ def build_symbolic(formula: Formula, backend: str = "auto", timeout: float | Non
 
     Works for any number of propositions (the explicit ``DFA`` needs ``2**P`` columns)."""
     alphabet = _alphabet(formula, props)
-    if resolve_backend(backend) == "mona":
+    if resolve_backend(backend, len(alphabet)) == "mona":
         return mona.build_symbolic(formula, alphabet, timeout)
     return native.build_symbolic(formula, alphabet, timeout)
 
@@ -61,7 +71,7 @@ def build_dfa(formula: Formula, backend: str = "auto", timeout: float | None = 3
     (default: the formula's propositions in order of first appearance; a superset is allowed).
     ``timeout`` bounds MONA's run (and the native construction)."""
     alphabet = _alphabet(formula, props)
-    if resolve_backend(backend) == "native":
+    if resolve_backend(backend, len(alphabet)) == "native":
         return native.build_dfa(formula, alphabet, timeout)
     if len(alphabet) > EXPLICIT_MAX_PROPS:
         raise SciltlError(f"{len(alphabet)} propositions: the explicit DFA would need "
@@ -71,4 +81,4 @@ def build_dfa(formula: Formula, backend: str = "auto", timeout: float | None = 3
     return mona.build_symbolic(formula, alphabet, timeout).to_dfa(deadline)
 
 
-__all__ = ["BACKENDS", "build_dfa", "build_symbolic", "resolve_backend"]
+__all__ = ["AUTO_NATIVE_MAX_PROPS", "BACKENDS", "build_dfa", "build_symbolic", "resolve_backend"]

@@ -129,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
                     help="only the --config settings, not old and new")
     ap.add_argument("--equal-time", action="store_true",
                     help="also run every setting at the old default's time per decision")
+    ap.add_argument("--equal-time-from", metavar="FILE",
+                    help="only the equal-time runs, at the old default's time per decision "
+                         "recorded in FILE (an earlier --json)")
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--smoke", action="store_true",
                     help="a few runs of two small problems with few simulations (the test)")
@@ -148,6 +151,10 @@ def main(argv: list[str] | None = None) -> int:
     configs = [(n, replace(s, sims=args.sims)) for n, s in configs]
 
     out: dict = {"runs": args.runs, "sims": args.sims, "seed": args.seed, "problems": {}}
+    earlier = json.loads(Path(args.equal_time_from).read_text())["problems"] \
+        if args.equal_time_from else None
+    if earlier is not None:
+        args.equal_time = True
     for name in names:
         p = known[name]
         spec = compile_file(p.file, sets=dict(p.sets))
@@ -155,12 +162,17 @@ def main(argv: list[str] | None = None) -> int:
         lab = lower(spec.abstraction)
         cl = compile_labeling(lab, model.n_states)
         row: dict = {"shape": p.shape, "horizon": p.horizon, "states": model.n_states}
-        if p.solve:
+        if p.solve and earlier is not None:
+            row["vstar"], row["solve_s"] = earlier[name]["vstar"], earlier[name]["solve_s"]
+        elif p.solve:
             t0 = time.perf_counter()
             sol = solve_spec(spec, horizon=p.horizon)
             row["vstar"] = sol.value
             row["solve_s"] = time.perf_counter() - t0
         for cname, s in configs:
+            if earlier is not None:
+                row[cname] = earlier[name][cname]
+                continue
             row[cname] = run_setting(p, model, cl, spec.dfa, s, args.runs, args.seed, args.jobs)
         if args.equal_time and "old" in row:
             budget = row["old"]["ms_per_decision"] / 1000

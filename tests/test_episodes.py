@@ -109,7 +109,7 @@ def test_a_stuck_start_is_stuck():
 def test_paper_experiment_reading_matches_paper_rate():
     """SEMANTICS §9: target always moves, 3×3 view, c = 1: about 87 of 100."""
     m, lab, d = drone(4, target_stays=False, view="3x3")
-    ex = run_experiment(m, lab, d, MCTSSettings(sims=2000, depth=20, c=1.0), runs=100, seed=0,
-                        horizon=100, jobs=2)
+    ex = run_experiment(m, lab, d, MCTSSettings.paper(sims=2000, depth=20, c=1.0), runs=100,
+                        seed=0, horizon=100, jobs=2)
     s = ex.summary()
     assert 0.75 <= s["success_rate"] <= 0.97

@@ -404,7 +404,9 @@ class MCTSEngine:
             if time_budget is not None:
                 if time.perf_counter() - t0 >= time_budget:
                     break
-                want = 256 if sims is None else min(256, sims - done)
+                # small chunks: a search whose simulations cost more must not overrun the
+                # budget by more (with 256, the lookahead overran the old search's by 2-4x)
+                want = 32 if sims is None else min(32, sims - done)
                 # A time budget alone must not grow the tree without bound: stop at the cap.
                 want = min(want, MAX_TREE_NODES - 1 - self.n_nodes)
             else:

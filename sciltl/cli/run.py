@@ -5,9 +5,9 @@ import argparse
 import sys
 
 from sciltl.cli.common import (add_common, add_planner, add_subcommand, planner_spec,
-                               positive_int)
+                               positive_int, settings_of)
 from sciltl.cli.protocol import EXIT_CODES, EXIT_INPUT_ENDED, Protocol
-from sciltl.runtime.controller import Controller
+from sciltl.runtime.controller import Controller, decision_flags
 from sciltl.runtime.product import ACCEPTED, STUCK, TIMEOUT, VIOLATED
 
 # The last line on standard error, per outcome (the word first, as everywhere else).
@@ -19,14 +19,20 @@ def cmd_run(args: argparse.Namespace) -> int:
     """Online control: print an action, read the observation, repeat until done."""
     c, labeling = planner_spec(args)
     m = c.program.model
-    ctl = Controller(m, labeling, c.dfa, sims=args.sims, depth=args.depth, c=args.c,
-                     rollout=args.rollout, reuse=args.reuse, seed=args.seed,
-                     time_budget=args.time_budget)
+    ctl = Controller.from_settings(m, labeling, c.dfa, settings_of(args), seed=args.seed,
+                                   horizon=args.horizon)
     # The line protocol and the exit codes: sciltl.cli.protocol (README "The run protocol").
     proto = Protocol(m, labeling, sys.stdout, sys.stdin, args.json_lines)
     step = 0
     while not ctl.done and (args.horizon is None or step < args.horizon):
         a = ctl.act()
+        blind, close = decision_flags(ctl.root_stats())
+        if blind:
+            print(f"sciltlc run: warning: step {step}: no simulation reached acceptance (the "
+                  "search was blind); raise --sims or --depth", file=sys.stderr)
+        elif close:
+            print(f"sciltlc run: warning: step {step}: `{m.actions[a]}` is not separated from "
+                  "the runner-up (within two standard errors); raise --sims", file=sys.stderr)
         proto.action(step, a)
         obs = proto.read()
         if obs is None:

@@ -19,6 +19,7 @@ of the two is kept, so the DFA never grows; the drawing leaves them out of its g
 from __future__ import annotations
 
 import functools
+import itertools
 from typing import Iterator
 
 import numpy as np
@@ -114,7 +115,6 @@ def _conjunctions(term: frozenset[Literal], lab: Labeling, n: int, eps: float
             return None
 
     def gen() -> Iterator[list[tuple[np.ndarray, float]]]:
-        import itertools
         for pick in itertools.product(*choices):
             yield [r for rows in pick for r in rows]
     return gen()

@@ -105,7 +105,9 @@ def view_of(model: Model, symbols: dict[str, int]) -> ModelView:
         else:
             ids = [symbols.setdefault(str(x), len(symbols)) for x in dom]
             values[name] = V("sym", np.asarray(ids, dtype=np.int64)[col])
-    index = {tuple(int(x) for x in row): s for s, row in enumerate(model.values)}
+    # State by its variables' positions, built on first use (`b[(x, y)]`): a Python loop over
+    # the states, 5 s at 400,000 of them, which most specs never need.
+    index: dict[tuple[int, ...], int] = {}
     positions = []
     for dom in model.domains:
         positions.append({(str(x) if not isinstance(x, (int, np.integer)) else int(x)): k
@@ -120,6 +122,8 @@ def view_of(model: Model, symbols: dict[str, int]) -> ModelView:
                 shown = lookup if lookup is not None else "?"
                 raise SciltlError(f"no such state: `{shown}` is not a value of `{name}`", span)
             key.append(pos[lookup])
+        if not index:
+            index.update({tuple(row): s for s, row in enumerate(model.values.tolist())})
         s = index.get(tuple(key))
         if s is None:
             raise SciltlError("no such state in the model", span)

@@ -38,12 +38,13 @@ def test_shared_observe_block_reports_each_unknown_name_once():
 
 def test_unknown_actions_in_observe_after_do_not_stop_the_check():
     src = MODEL.replace("OBSERVE", "observe after go, nope1 { otherwise => o1; }\n"
-                                   "  observe after stya { otherwise => o1; }\n"
+                                   "  observe after stya { when qq => o1; otherwise => o1; }\n"
                                    "  observe { otherwise => o3; }")
     src = src.replace("pred sure := P(h == a) > 0.9;", "pred sure := P(h == zz) > 0.9;")
     assert _errors(src) == [
         "9:21: unknown action `nope1` in `observe after`",
         "10:17: unknown action `stya` in `observe after`; did you mean `stay`?",
+        "10:29: unknown name `qq`",                 # the unused block is checked too
         "11:26: unknown name `o3`",
         "13:21: unknown name `zz`",
     ]

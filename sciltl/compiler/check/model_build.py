@@ -891,6 +891,16 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
             O[ai] = b.observation(a)
         except SciltlError as e:
             bag.extend(e)
+    if b.probe:
+        # A block whose `observe after` names no action of the model is never used, but its
+        # own errors are independent of that one and reported with it.
+        for bi, block in enumerate(sk.observes):
+            if block.after and not sk.observe_targets.get(bi):
+                try:
+                    b._for_action("")
+                    b._observe(block, block.after[0])
+                except SciltlError as e:
+                    bag.extend(e)
     if bag or b.probe or init is None:    # init is None only with its error in the bag
         return None
     names = tuple(v.name for v in sk.vars)

@@ -374,7 +374,9 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
                     prob = p.number("a probability")
                     spans.append(p.span(i0, p.i - 1))
                     sid = len(spans) - 1
-                    charge(nsel(a_sel, A) * nsel(s_sel, S) * nsel(t_sel, S), i0)
+                    # A zero clears entries instead of writing them: one unit a row.
+                    per_row = 1 if prob == 0.0 else nsel(t_sel, S)
+                    charge(nsel(a_sel, A) * nsel(s_sel, S) * per_row, i0)
                     for a in a_sel.each(A):
                         for s in s_sel.each(S):
                             r = rows[a].setdefault(s, {})

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import asdict, dataclass, field, replace
+from typing import Generic, TypeVar, overload
 
 import numpy as np
 
@@ -30,13 +31,18 @@ from sciltl.runtime.product import OUTCOMES, STUCK, TIMEOUT, Outcome
 
 __all__ = ["OUTCOMES", "EpisodeResult", "run_episode", "warm_up"]
 
+# The type of a run's ``index``: ``int`` for run ``i`` of an experiment (what ``iter_episodes``
+# yields and a run folder holds), ``None`` for a run of its own.
+IndexT = TypeVar("IndexT", bound=int | None, covariant=True)
+
 
 @dataclass
-class EpisodeResult:
-    """One closed-loop run: how it ended and what happened at every step."""
+class EpisodeResult(Generic[IndexT]):
+    """One closed-loop run: how it ended and what happened at every step. ``index`` is the
+    run's number in its experiment, None for a ``run_episode`` without one."""
 
     seed: int
-    index: int | None
+    index: IndexT
     outcome: Outcome                # one of OUTCOMES
     steps: int                      # actions taken
     actions: list[int] = field(default_factory=list)
@@ -87,9 +93,21 @@ def _sample_next(model: Model, rng: np.random.Generator, s: int, a: int) -> tupl
     return s2, o
 
 
+@overload
+def run_episode(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
+                settings: MCTSSettings | None = ..., seed: int = ..., horizon: int = ...,
+                index: None = ...) -> EpisodeResult[None]: ...
+@overload
+def run_episode(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
+                settings: MCTSSettings | None = ..., seed: int = ..., horizon: int = ..., *,
+                index: int) -> EpisodeResult[int]: ...
+@overload
+def run_episode(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
+                settings: MCTSSettings | None = ..., seed: int = ..., horizon: int = ...,
+                index: int | None = ...) -> EpisodeResult[int | None]: ...
 def run_episode(model: Model, labeling: Labeling | CompiledLabeling, dfa: DFA,
                 settings: MCTSSettings | None = None, seed: int = 0, horizon: int = 100,
-                index: int | None = None) -> EpisodeResult:
+                index: int | None = None) -> EpisodeResult[int | None]:
     """One closed-loop run (see the module docstring); ``index`` selects run ``i`` of an
     experiment's seed."""
     settings = settings or MCTSSettings()

@@ -1,10 +1,12 @@
 """Bad input never crashes, hangs or is slow, and gives its stated error; the stated limits."""
 from __future__ import annotations
 
+import os
 import re
+import signal
 import subprocess
 import sys
-import time
+import threading
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -23,18 +25,31 @@ from sciltl.runtime.limits import MAX_TREE_NODES, MCTSSettings, tree_bytes_per_n
 BAD = Path(__file__).parent / "bad"
 CASES = sorted(p.name for p in BAD.iterdir()
                if p.suffix in (".sciltl", ".POMDP", ".yaml") and not p.name.startswith("_"))
-TIME_LIMIT = 6.0      # seconds per file, interpreter start included (a shared, busy machine)
+# Slowness is judged on the CPU seconds the check itself used (interpreter start included), not
+# on the wall clock, which a busy machine stretches: a test never asserts wall-clock time. The
+# wall clock only bounds a hang.
+CPU_LIMIT = 6.0
+HANG_LIMIT = 120.0
 
 
 def _check(name: str) -> tuple[int, str, float]:
+    """Exit status, standard error and CPU seconds of ``sciltlc check`` on one case."""
     cmd = [sys.executable, "-m", "sciltl.cli", "check"]
     cmd += [name] if name.endswith(".sciltl") else ["_host.sciltl", "--model", name]
-    t0 = time.monotonic()
+    p = subprocess.Popen(cmd, cwd=BAD, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    hang = threading.Timer(HANG_LIMIT, p.kill)
+    hang.start()
     try:
-        r = subprocess.run(cmd, cwd=BAD, capture_output=True, timeout=3 * TIME_LIMIT)
-    except subprocess.TimeoutExpired:
-        return -1, "hung", time.monotonic() - t0
-    return r.returncode, r.stderr.decode("utf-8", "replace"), time.monotonic() - t0
+        assert p.stderr is not None
+        err = p.stderr.read().decode("utf-8", "replace")
+        # wait4, not Popen.wait: it gives the child's own resource usage.
+        _, status, usage = os.wait4(p.pid, 0)
+    finally:
+        hang.cancel()
+    p.returncode = rc = os.waitstatus_to_exitcode(status)
+    if rc == -signal.SIGKILL:
+        return -1, "hung", HANG_LIMIT
+    return rc, err, usage.ru_utime + usage.ru_stime
 
 
 @pytest.fixture(scope="module")
@@ -56,7 +71,7 @@ def test_bad_input(name, outcomes):
     assert rc != -1, f"{name}: sciltlc check hung"
     assert "Traceback" not in err, f"{name}: crashed:\n{err}"
     assert rc == 1, f"{name}: exit {rc}, not 1:\n{err}"
-    assert took < TIME_LIMIT, f"{name}: took {took:.1f} s"
+    assert took < CPU_LIMIT, f"{name}: used {took:.1f} s of CPU"
     pattern = (BAD / f"{name}.expected").read_text(encoding="utf-8").strip()
     first = err.splitlines()[0] if err else ""
     assert re.match(pattern, first), f"{name}: {first!r} does not match {pattern!r}"
@@ -77,8 +92,9 @@ def test_tree_of_2000_simulations_on_the_drone_stays_under_10_mb():
     held = eng.tree_nbytes
     assert held < 10 * 2 ** 20, f"{held:,} bytes"
     per_node = held / eng.capacity
-    # Per reserved node, plus the belief pool's fixed 2·|S| entries and the 2 counters.
-    assert held <= eng.capacity * tree_bytes_per_node(m.n_actions) + 2 * m.n_states * 12 + 16
+    # Per reserved node, plus the belief pool's fixed 2·|S| entries and the 3 counters of
+    # ``Tree.fill`` (nodes, pool entries, simulations that reached acceptance).
+    assert held <= eng.capacity * tree_bytes_per_node(m.n_actions) + 2 * m.n_states * 12 + 24
     print(f"drone, 2000 sims: {eng.n_nodes} nodes, {held:,} bytes "
           f"({per_node:.0f} bytes per reserved node)")
 

@@ -57,3 +57,23 @@ def test_the_dfa_never_gets_larger(spec, backend):
     import itertools
     for word in itertools.product(ok, repeat=3):
         assert full.dfa.accepts(list(word)) == plain.dfa.accepts(list(word))
+
+
+def test_lp_work_is_bounded_and_pruning_stays_sound(monkeypatch):
+    """Past the LP budget nothing more is proved impossible (pruning less is sound): a model of
+    millions of states costs no LP time, and what was pruned within the budget stays right."""
+    from sciltl.compiler import prune as P
+    calls = []
+    real = P._feasible
+
+    def counted(rows, n):
+        calls.append(n)
+        return real(rows, n)
+
+    c = compile_text(TIGER + "spec s := F sureL | F sureR;", backend="native")
+    lab, n = lower(c.abstraction), c.program.model.n_states
+    full = P.impossible_letters(lab, n)
+    assert full                                   # sureL & sureR: impossible
+    monkeypatch.setattr(P, "_feasible", counted)
+    monkeypatch.setattr(P, "MAX_LP_WORK", 0)
+    assert P.impossible_letters(lab, n) == [] and calls == []

@@ -30,6 +30,10 @@ from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom, PropExpr
 MAX_PROPS = 12            # 2**12 letters: beyond this the letters are not enumerated
 MAX_TERMS = 512           # conjunctions per letter before it is kept unchecked
 PRUNE_EPS = 1e-3          # thresholds loosened by at least this: sound for runtime eps up to it
+# Constraint entries (rows x states) of all the LPs of one DFA together. HiGHS on dense rows
+# costs about a second per million entries or so; past the budget the letters still undecided are
+# kept (pruning less is always sound), so a model of millions of states costs no LP time.
+MAX_LP_WORK = 1 << 22
 
 # An atom literal: (atom index, True for the atom, False for its negation).
 Literal = tuple[int, bool]
@@ -136,6 +140,7 @@ def _impossible(lab: Labeling, n_states: int, eps: float, P: int) -> list[int]:
     eps = max(eps, PRUNE_EPS)
     belief_props = [i for i in range(P) if i not in lab.did]
     seen: dict[frozenset[Literal], bool] = {}
+    work = [0]
 
     @functools.lru_cache(maxsize=None)
     def prop_dnf(i: int, value: bool) -> tuple[frozenset[Literal], ...] | None:
@@ -146,7 +151,12 @@ def _impossible(lab: Labeling, n_states: int, eps: float, P: int) -> list[int]:
         if term in seen:
             return seen[term]
         lps = _conjunctions(term, lab, n_states, eps)
-        ok = True if lps is None else any(_feasible(rows, n_states) for rows in lps)
+        ok = lps is None
+        for rows in lps or ():
+            work[0] += max(len(rows), 1) * n_states
+            if work[0] > MAX_LP_WORK or _feasible(rows, n_states):
+                ok = True
+                break
         seen[term] = ok
         return ok
 

@@ -18,7 +18,7 @@ from sciltl.experiments.distributed import DaskEngine, parse_scheduler  # noqa: 
 from sciltl.experiments.executors import run_experiment  # noqa: E402
 from sciltl.runtime.labeling_eval import compile_labeling  # noqa: E402
 
-FAST = MCTSSettings(sims=200, depth=12)
+FAST = MCTSSettings.paper(sims=200, depth=12)   # the cheap search: these test the engines
 
 
 def _key(r) -> tuple:
@@ -73,7 +73,7 @@ def test_worker_killed_mid_episode_is_rerun_once(cluster, drone4):
     """SIGKILL a worker while it runs episodes: the nanny restarts it, Dask reruns its tasks,
     and every index comes back exactly once with the one-process result."""
     m, cl, d = drone4
-    slow = MCTSSettings(sims=1500, depth=20)
+    slow = MCTSSettings.paper(sims=1500, depth=20)
     ref = run_experiment(m, cl, d, slow, runs=6, seed=1, horizon=40)
     with DaskEngine(cluster.scheduler_address) as eng:
         victim = next(iter(eng.client.run(os.getpid).values()))

@@ -49,6 +49,8 @@ PARSE_ONLY: list[tuple[str, str, bool]] = [
     (r"--runs 100\b", "the paper's experiment: 100 runs of about 20 decisions of 2000 simulations",
      True),
     (r"--runs 1000 --out\b", "1000 runs", True),
+    (r"--model examples/drone\.yaml --runs 20\b",
+     "20 runs of the default search on the drone (about a minute)", True),
     (r"--runs 1000 --resume\b", "1000 runs (resuming the --out line's folder)", True),
     (r"--scheduler tcp://", "needs a running Dask scheduler on the network", False),
     (r"--scheduler local:", "1000 runs on a local Dask cluster (it takes seconds to start)",

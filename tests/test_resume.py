@@ -25,8 +25,10 @@ from sciltl.runtime.product import ACCEPTED, VIOLATED
 DRONE = str(EXAMPLES / "drone.sciltl")
 # Slow enough per episode (~0.3 s) that a kill lands in the middle of the run.
 RUNS, SIMS, DEPTH, HORIZON, SEED = 10, 2000, 20, 60, 4
+# Algorithm 1 (the cheap search): these tests are about run folders, not search quality.
 ARGS = ["synth", DRONE, "--runs", str(RUNS), "--sims", str(SIMS), "--depth", str(DEPTH),
-        "--horizon", str(HORIZON), "--seed", str(SEED), "--quiet"]
+        "--horizon", str(HORIZON), "--seed", str(SEED), "--quiet", "--rollout", "uniform",
+        "--init", "none"]
 # Timings differ between any two runs; everything else in the summary must agree.
 TIMING = {"wall_time", "decision_time_mean", "decision_time_median", "sims_per_second",
           "jobs", "scheduler"}
@@ -50,7 +52,7 @@ def reference() -> tuple[list[EpisodeResult], dict]:
     """The uninterrupted run, in this process."""
     c = compile_file(DRONE)
     exp = run_experiment(c.program.model, lower(c.abstraction), c.dfa,
-                         MCTSSettings(sims=SIMS, depth=DEPTH), runs=RUNS, seed=SEED,
+                         MCTSSettings.paper(sims=SIMS, depth=DEPTH), runs=RUNS, seed=SEED,
                          horizon=HORIZON)
     return exp.results, exp.summary()
 

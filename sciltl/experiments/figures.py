@@ -18,6 +18,20 @@ from sciltl.runtime.labeling_eval import (CompiledLabeling, action_letter, atom_
 from sciltl.runtime.product import ACCEPTED
 
 
+def _finish(fig, path, title: str | None) -> None:
+    """Title, lay out, write and close a figure; an unwritable path is a clean error."""
+    plt = _pyplot()
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    try:
+        fig.savefig(path, dpi=150)
+    except OSError as e:
+        raise SciltlError(f"cannot write {path}: {e.strerror}") from None
+    finally:
+        plt.close(fig)
+
+
 def plot_figure1(results: list[EpisodeResult], path: str | Path, title: str = "") -> None:
     """Left: histogram of the steps of successful runs. Right: mean ‖b‖∞ over time over the
     successful runs, each held at its value once above 0.9 (as in the paper)."""
@@ -40,15 +54,7 @@ def plot_figure1(results: list[EpisodeResult], path: str | Path, title: str = ""
     ax2.set_xlabel("time step")
     ax2.set_ylabel(r"mean $\|b\|_\infty$ (successful runs)")
     ax2.set_ylim(0, 1.02)
-    if title:
-        fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    try:
-        fig.savefig(path, dpi=150)
-    except OSError as e:
-        raise SciltlError(f"cannot write {path}: {e.strerror}") from None
-    finally:
-        plt.close(fig)
+    _finish(fig, path, title)
 
 
 def atom_traces(result: EpisodeResult, model: Model, cl: CompiledLabeling, dfa: DFA
@@ -100,15 +106,7 @@ def plot_atoms(results: list[EpisodeResult], model: Model, labeling: Labeling, d
     ax2.set_yticks(range(dfa.n_states))
     ax2.set_ylabel("DFA state")
     ax2.set_xlabel("time step")
-    if title:
-        fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    try:
-        fig.savefig(path, dpi=150)
-    except OSError as e:
-        raise SciltlError(f"cannot write {path}: {e.strerror}") from None
-    finally:
-        plt.close(fig)
+    _finish(fig, path, title)
 
 
 def is_binf_spec(labeling: Labeling, model: Model) -> bool:

@@ -32,6 +32,20 @@ from sciltl.compiler.passes.desugar import desugar_all
 INSTALL_HINT = "apt-get install mona (or use --backend native)"
 
 
+def _chain(g: And | Or) -> list[Formula]:
+    """The operands of a chain of ``g``'s operator, left to right (iteratively: chains are long)."""
+    parts: list[Formula] = []
+    todo: list[Formula] = [g]
+    while todo:
+        h = todo.pop()
+        if type(h) is type(g):
+            assert isinstance(h, (And, Or))
+            todo += [h.right, h.left]
+        else:
+            parts.append(h)
+    return parts
+
+
 def mona_path() -> str | None:
     """The MONA executable on PATH, or None."""
     return shutil.which("mona")
@@ -74,14 +88,7 @@ def to_ltlf2dfa_text(f: Formula, index: dict[str, int]) -> str:
                 # Associative chains print n-ary: ltlf2dfa's grammar reads them flat, while
                 # nesting recurses once per operand in its lark transformer (a 256-way
                 # disjunction overflows Python's stack).
-                parts: list[Formula] = []
-                todo: list[Formula] = [g]
-                while todo:
-                    h = todo.pop()
-                    if type(h) is type(g):
-                        todo += [h.right, h.left]
-                    else:
-                        parts.append(h)
+                parts = _chain(g)
                 op = " & " if isinstance(g, And) else " | "
                 pieces: list[str | tuple[Formula, bool]] = [] if delimited else ["("]
                 for i, h in enumerate(parts):
@@ -170,14 +177,7 @@ def mona_program(f: Formula, props: Sequence[str]) -> str:
             case Not():
                 pieces = ["~(", (g.arg, v), ")"]
             case And() | Or():
-                parts: list[Formula] = []
-                todo: list[Formula] = [g]
-                while todo:     # a chain of one operator is one n-ary group, as ltlf2dfa reads it
-                    h = todo.pop()
-                    if type(h) is type(g):
-                        todo += [h.right, h.left]
-                    else:
-                        parts.append(h)
+                parts = _chain(g)     # one n-ary group, as ltlf2dfa reads it
                 op = " & " if isinstance(g, And) else " | "
                 pieces = ["("]
                 for k, h in enumerate(parts):

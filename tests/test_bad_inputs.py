@@ -1,13 +1,11 @@
 """Bad input never crashes, hangs or is slow, and gives its stated error; the stated limits."""
 from __future__ import annotations
 
-import os
+import json
 import re
 import signal
 import subprocess
 import sys
-import threading
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
@@ -23,6 +21,7 @@ from sciltl.runtime.controller import Controller
 from sciltl.runtime.limits import MAX_TREE_NODES, MCTSSettings, tree_bytes_per_node
 
 BAD = Path(__file__).parent / "bad"
+FORKSERVER = Path(__file__).parent / "cli_forkserver.py"
 CASES = sorted(p.name for p in BAD.iterdir()
                if p.suffix in (".sciltl", ".POMDP", ".yaml") and not p.name.startswith("_"))
 # Slowness is judged on the CPU seconds the check itself used (interpreter start included), not
@@ -32,31 +31,30 @@ CPU_LIMIT = 6.0
 HANG_LIMIT = 120.0
 
 
-def _check(name: str) -> tuple[int, str, float]:
-    """Exit status, standard error and CPU seconds of ``sciltlc check`` on one case."""
-    cmd = [sys.executable, "-m", "sciltl.cli", "check"]
-    cmd += [name] if name.endswith(".sciltl") else ["_host.sciltl", "--model", name]
-    p = subprocess.Popen(cmd, cwd=BAD, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
-    hang = threading.Timer(HANG_LIMIT, p.kill)
-    hang.start()
-    try:
-        assert p.stderr is not None
-        err = p.stderr.read().decode("utf-8", "replace")
-        # wait4, not Popen.wait: it gives the child's own resource usage.
-        _, status, usage = os.wait4(p.pid, 0)
-    finally:
-        hang.cancel()
-    p.returncode = rc = os.waitstatus_to_exitcode(status)
-    if rc == -signal.SIGKILL:
-        return -1, "hung", HANG_LIMIT
-    return rc, err, usage.ru_utime + usage.ru_stime
+def _argv(name: str) -> list[str]:
+    """The ``sciltlc check`` arguments for one case (run in ``tests/bad``)."""
+    if name.endswith(".sciltl"):
+        return ["check", name]
+    return ["check", "_host.sciltl", "--model", name]
 
 
 @pytest.fixture(scope="module")
 def outcomes() -> dict[str, tuple[int, str, float]]:
-    """Every case, four at a time (each is a fresh interpreter)."""
-    with ThreadPoolExecutor(4) as ex:
-        return dict(zip(CASES, ex.map(_check, CASES)))
+    """Exit status, standard error and CPU seconds of ``sciltlc check`` on every case.
+
+    Each case runs as ``python -m sciltl.cli check ...`` would, in its own process: one fresh
+    interpreter (``cli_forkserver.py``) imports ``sciltl.cli`` once and forks a child per case.
+    A case's CPU seconds are its child's own (``os.wait4``) plus that interpreter's start and
+    imports, what a fresh process per case uses (one fresh interpreter per case took about
+    35 CPU seconds in all; this, about 7)."""
+    p = subprocess.run([sys.executable, str(FORKSERVER), str(HANG_LIMIT), "2"], cwd=BAD,
+                       input=json.dumps([_argv(n) for n in CASES]), capture_output=True,
+                       text=True, timeout=HANG_LIMIT * len(CASES))
+    assert p.returncode == 0, p.stderr
+    out = {}
+    for name, (rc, err, took) in zip(CASES, json.loads(p.stdout), strict=True):
+        out[name] = (-1, "hung", HANG_LIMIT) if rc == -signal.SIGKILL else (rc, err, took)
+    return out
 
 
 def test_corpus_is_complete():

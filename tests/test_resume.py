@@ -43,6 +43,19 @@ def _cmd(*extra: str) -> list[str]:
     return [sys.executable, "-m", "sciltl.cli", *ARGS, *extra]
 
 
+def _resume(out: Path, capsys: pytest.CaptureFixture) -> str:
+    """``synth --resume OUT`` through ``sciltl.cli.main`` in this process (a fresh interpreter
+    adds only its start, about 3 s: what the resume reads is the folder on disk): exit status 0
+    and no traceback; returns its standard output."""
+    from sciltl.cli import main
+
+    capsys.readouterr()
+    assert main([*ARGS, "--resume", str(out)]) == 0
+    cap = capsys.readouterr()
+    assert "Traceback" not in cap.err, cap.err
+    return cap.out
+
+
 def _untimed(summary: dict) -> dict:
     return {k: v for k, v in json.loads(json.dumps(summary)).items() if k not in TIMING}
 
@@ -79,7 +92,7 @@ def _check_same(folder: Path, reference) -> None:
     assert {k: v for k, v in _untimed(summary).items() if k in ref} == ref
 
 
-def test_sigkill_then_resume_matches_uninterrupted(tmp_path, reference):
+def test_sigkill_then_resume_matches_uninterrupted(tmp_path, reference, capsys):
     out = tmp_path / "run"
     proc = subprocess.Popen(_cmd("--out", str(out)), stdout=subprocess.DEVNULL,
                             stderr=subprocess.PIPE, start_new_session=True)
@@ -88,17 +101,14 @@ def test_sigkill_then_resume_matches_uninterrupted(tmp_path, reference):
     proc.wait(timeout=10)
     done, _, _ = read_episodes(out / "episodes.jsonl")
     assert 3 <= len(done) < RUNS and not (out / "summary.json").exists()
-    res = subprocess.run(_cmd("--resume", str(out)), capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stderr
-    assert "Traceback" not in res.stderr
-    assert f"runs                {RUNS}" in res.stdout
+    assert f"runs                {RUNS}" in _resume(out, capsys)
     _check_same(out, reference)
     # The resumed session ran only what was missing: one line per episode, no duplicate.
     lines = (out / "episodes.jsonl").read_text().splitlines()
     assert len(lines) == RUNS
 
 
-def test_torn_and_duplicate_records_are_redone_once(tmp_path, reference):
+def test_torn_and_duplicate_records_are_redone_once(tmp_path, reference, capsys):
     """A torn last line is dropped and its episode rerun; a duplicate line counts once."""
     ref_results, _ = reference
     from sciltl.cli import build_parser
@@ -120,12 +130,11 @@ def test_torn_and_duplicate_records_are_redone_once(tmp_path, reference):
     path.write_bytes(text + last[:len(last) // 2])   # the torn write of episode 5
     done, _, bad = read_episodes(path)
     assert sorted(done) == [0, 1, 2, 3, 4] and bad == 1
-    res = subprocess.run(_cmd("--resume", str(out)), capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stderr
+    _resume(out, capsys)
     _check_same(out, reference)
 
 
-def test_sigint_partial_summary_exit_130_then_resume(tmp_path, reference):
+def test_sigint_partial_summary_exit_130_then_resume(tmp_path, reference, capsys):
     out = tmp_path / "run"
     proc = subprocess.Popen(_cmd("--out", str(out), "--jobs", "2"), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
@@ -138,8 +147,7 @@ def test_sigint_partial_summary_exit_130_then_resume(tmp_path, reference):
     assert f"continue with --resume {out}" in stderr
     partial = json.loads((out / "summary.json").read_text())
     assert partial["complete"] is False and 2 <= partial["runs"] < RUNS
-    res = subprocess.run(_cmd("--resume", str(out)), capture_output=True, text=True, timeout=120)
-    assert res.returncode == 0, res.stderr
+    _resume(out, capsys)
     _check_same(out, reference)
 
 

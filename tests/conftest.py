@@ -1,4 +1,5 @@
-"""Shared test setup: the --runslow flag and the third-party material path."""
+"""Shared test setup: the --runslow flag, the example counts it sets, and the third-party
+material path."""
 from __future__ import annotations
 
 import os
@@ -13,6 +14,21 @@ EXAMPLES = ROOT / "examples"
 def pytest_addoption(parser):
     parser.addoption("--runslow", action="store_true", default=False,
                      help="also run the long experiments marked slow")
+
+
+RUNSLOW = False     # set from --runslow before the test modules are imported
+
+
+def pytest_configure(config):
+    global RUNSLOW
+    RUNSLOW = bool(config.getoption("--runslow"))
+
+
+def examples(default: int, slow: int) -> int:
+    """How many random examples a property test draws: ``default`` in the default run, ``slow``
+    (the full count) with ``--runslow``. Read when a test module is imported (collection comes
+    after ``pytest_configure``), so it can size ``hypothesis.settings(max_examples=...)``."""
+    return slow if RUNSLOW else default
 
 
 def pytest_collection_modifyitems(config, items):

@@ -20,6 +20,8 @@ from sciltl.core.ltl import (
     Until, WeakUntil, fold, to_text)
 from sciltl.testing.semantics import eval_finite, eval_lasso
 
+from conftest import examples
+
 HAVE_MONA = mona.mona_path() is not None
 PROPS = ["a", "b", "c"]
 A, B, C = (Prop(p) for p in PROPS)
@@ -48,11 +50,12 @@ LASSO = st.tuples(st.lists(LETTER, max_size=3), st.lists(LETTER, min_size=1, max
 TRACE = st.lists(LETTER, min_size=1, max_size=6)
 
 
-@settings(max_examples=400, deadline=None)
+@settings(max_examples=examples(200, 400), deadline=None)
 @given(formulas(), st.lists(LASSO, min_size=1, max_size=6), st.lists(TRACE, min_size=1,
                                                                      max_size=6))
 def test_desugaring_keeps_the_meaning(f, lassos, traces):
-    """On infinite words (lassos) and on finite LTLf traces alike."""
+    """On infinite words (lassos) and on finite LTLf traces alike: 200 examples, 400 with
+    --runslow."""
     rewrites = (desugar(f), unroll_bounded(f), desugar_all(f))
     for prefix, loop in lassos:
         want = eval_lasso(f, prefix, loop)
@@ -189,9 +192,10 @@ def random_bounded(rng: random.Random, depth: int) -> ltl.Formula:
 
 def test_bounded_operators_mean_what_the_reference_says():
     """The native DFA (raw LTLf, and through NNF as the compiler builds it) against
-    ``eval_finite``; with MONA, both backends give the same DFA."""
+    ``eval_finite``; with MONA, both backends give the same DFA. 150 formulas, 300 with
+    --runslow."""
     rng = random.Random(5)
-    for i in range(150):
+    for i in range(examples(150, 300)):
         f = random_bounded(rng, rng.randint(1, 4))
         names = ltl.props(f)
         for g in (f, to_nnf(f)):

@@ -21,6 +21,8 @@ from sciltl.core.ltl import (
     Prop, Release, Until, WeakNext, WeakUntil, props as formula_props, to_text)
 from sciltl.testing.semantics import eval_finite, eval_lasso
 
+from conftest import examples
+
 HAVE_MONA = mona.mona_path() is not None
 needs_mona = pytest.mark.skipif(not HAVE_MONA,
                                 reason="`mona` is not on PATH (apt-get install mona)")
@@ -147,8 +149,9 @@ def test_backends_agree_random_many() -> None:
 @pytest.mark.mona
 @needs_mona
 def test_backends_agree_symbolic_cubes() -> None:
-    """The symbolic automata (before minimization) already accept the same language."""
-    for f in formulas(seed=3, n=100):
+    """The symbolic automata (before minimization) already accept the same language: 50
+    formulas (one MONA process each), 100 with --runslow."""
+    for f in formulas(seed=3, n=examples(50, 100)):
         a = build_symbolic(f, "native")
         b = build_symbolic(f, "mona", props=a.props)
         assert symbolic_distinguishing_word(a, b) is None, to_text(f)
@@ -156,8 +159,8 @@ def test_backends_agree_symbolic_cubes() -> None:
 
 def test_compositional_equals_plain_progression() -> None:
     """The native backend's products over the Boolean skeleton give the same minimal DFA as
-    progression of the whole formula."""
-    for f in formulas(seed=4, n=600, depth=5):
+    progression of the whole formula: 300 formulas, 600 with --runslow."""
+    for f in formulas(seed=4, n=examples(300, 600), depth=5):
         a = build_dfa(f, "native")
         b = build_symbolic(f, "native").to_dfa()
         assert_same_dfa(a, b, to_text(f))
@@ -165,9 +168,10 @@ def test_compositional_equals_plain_progression() -> None:
 
 # ------------------------------------------------------------------ meaning (SEMANTICS §5)
 def test_dfa_matches_ltlf_semantics() -> None:
-    """General LTLf (strong X, weak WX, U R W F G F[<=k] -> <->): DFA accepts iff eval_finite."""
+    """General LTLf (strong X, weak WX, U R W F G F[<=k] -> <->): DFA accepts iff eval_finite,
+    on 12 random traces of each of 1000 formulas (2500 with --runslow)."""
     rng = random.Random(11)
-    for i, f in enumerate(formulas(seed=10, n=2500)):
+    for i, f in enumerate(formulas(seed=10, n=examples(1000, 2500))):
         d = build_dfa(f, "native")
         names = list(d.props) + ["other"]
         for _ in range(12):
@@ -186,9 +190,10 @@ def accepts_some_prefix(d: DFA, prefix: list, loop: list) -> bool:
 
 
 def test_cosafe_lasso_semantics() -> None:
-    """Co-safe φ: an infinite lasso word satisfies φ iff the DFA accepts one of its prefixes."""
+    """Co-safe φ: an infinite lasso word satisfies φ iff the DFA accepts one of its prefixes
+    (10 lassos of each of 600 formulas, 1500 with --runslow)."""
     rng = random.Random(21)
-    for i, f in enumerate(formulas(seed=20, n=1500, cosafe=True)):
+    for i, f in enumerate(formulas(seed=20, n=examples(600, 1500), cosafe=True)):
         d = build_dfa(f, "native")
         names = list(d.props)
         for _ in range(10):
@@ -201,8 +206,9 @@ def test_cosafe_lasso_semantics() -> None:
 @pytest.mark.mona
 @needs_mona
 def test_cosafe_lasso_semantics_mona() -> None:
+    """The same with MONA's DFA: 75 formulas (one MONA process each), 150 with --runslow."""
     rng = random.Random(31)
-    for i, f in enumerate(formulas(seed=30, n=150, cosafe=True)):
+    for i, f in enumerate(formulas(seed=30, n=examples(75, 150), cosafe=True)):
         d = build_dfa(f, "mona")
         for _ in range(10):
             prefix = [random_letter(rng, list(d.props)) for _ in range(rng.randint(0, 4))]
@@ -257,8 +263,10 @@ def rewrite(f: Formula, rng: random.Random) -> Formula:
 
 
 def test_equivalent_formulas_give_identical_dfas() -> None:
+    """A formula and a random rewrite of it by identities give the same minimal DFA, state
+    numbering included: 400 formulas, 800 with --runslow."""
     rng = random.Random(41)
-    for i, f in enumerate(formulas(seed=40, n=800)):
+    for i, f in enumerate(formulas(seed=40, n=examples(400, 800))):
         g = rewrite(f, rng)
         props = formula_props(f)
         a = build_dfa(f, "native")

@@ -14,7 +14,7 @@ from sciltl.compiler.syntax.parser import parse
 from sciltl.compiler.syntax.printer import print_program
 from sciltl.testing.semantics import eval_lasso
 
-from conftest import EXAMPLES
+from conftest import EXAMPLES, examples
 
 # ---- random syntax trees --------------------------------------------------------------------
 
@@ -112,9 +112,11 @@ DECL = st.one_of(
 PROGRAMS = st.lists(DECL, max_size=5).map(lambda ds: A.Program(tuple(ds)))
 
 
-@settings(max_examples=300, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=examples(150, 300), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(PROGRAMS)
 def test_print_then_parse_gives_the_same_tree(program):
+    """150 random programs, 300 with --runslow."""
     text = print_program(program)
     assert parse(text, "<printed>") == program, text
 
@@ -157,9 +159,10 @@ LETTER = st.frozensets(st.sampled_from(PROPS))
 LASSO = st.tuples(st.lists(LETTER, max_size=3), st.lists(LETTER, min_size=1, max_size=3))
 
 
-@settings(max_examples=600, deadline=None)
+@settings(max_examples=examples(300, 600), deadline=None)
 @given(formulas(), st.lists(LASSO, min_size=1, max_size=8))
 def test_nnf_is_equivalent_on_lasso_words(f, words):
+    """300 formulas, 600 with --runslow."""
     g = to_nnf(f)
     assert is_nnf(g)
     for prefix, loop in words:

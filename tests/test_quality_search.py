@@ -134,3 +134,111 @@ def test_jobs_give_the_same_runs_with_the_new_defaults():
     two = run_experiment(m, cl, dfa, s, runs=4, seed=2, horizon=6, jobs=2)
     key = [(r.outcome, r.actions, r.observations, r.values) for r in one.results]
     assert key == [(r.outcome, r.actions, r.observations, r.values) for r in two.results]
+
+
+def test_the_first_guided_rollout_step_reads_the_prior_it_was_given():
+    """With lookahead rollouts the new node's prior is the rollout's first guided step, read
+    once: a Python hook (which recomputes it) still gives the built-in tree bit for bit."""
+    m, cl, dfa = _locate()
+    kw = dict(rollout="lookahead", lookahead_steps=3, n_init=3)
+    builtin = _engine(m, cl, dfa, init="lookahead", **kw)
+    helper = _engine(m, cl, dfa)
+    hooked = _engine(m, cl, dfa, init=lambda b, q: (helper.lookahead(b, q),
+                                                    np.full(m.n_actions, 3)), **kw)
+    assert builtin.search(300) == hooked.search(300)
+    assert _tree(builtin) == _tree(hooked)
+
+
+def _two_step_reference(eng, m, cl, dfa, b, q):
+    """The two-step value from the reference belief update and labeling, one step of the
+    compiled one-step lookahead at each posterior."""
+    from sciltl.runtime.belief import observation_probs
+    from sciltl.runtime.product import ProductState, step
+    out = np.zeros(m.n_actions)
+    for a in range(m.n_actions):
+        po = observation_probs(m, b, a)
+        tot = 0.0
+        for o in np.nonzero(po > 0)[0]:
+            x = step(m, cl, dfa, ProductState(b, q, "running", 0), a, int(o))
+            if dfa.accepting[x.q]:
+                v = 1.0
+            elif x.q == dfa.trap:
+                v = 0.0
+            else:
+                v = float(eng.lookahead(x.belief, x.q).max())
+            tot += po[o] * v
+        out[a] = tot / po.sum()
+    return out
+
+
+@pytest.mark.parametrize("problem", ["tiger", "diagnose"])
+def test_two_step_lookahead_matches_its_reference(problem):
+    from pathlib import Path
+
+    from sciltl.compiler.frontend import compile_file
+    from sciltl.compiler.labeling import lower
+    if problem == "tiger":
+        m, cl, dfa = _locate()
+    else:
+        spec = compile_file(Path(__file__).parents[1] / "bench" / "problems" / "diagnose.sciltl")
+        m, dfa = spec.program.model, spec.dfa
+        cl = compile_labeling(lower(spec.abstraction), m.n_states)
+    eng = _engine(m, cl, dfa)
+    x = initial_state(m, cl, dfa)
+    got = eng.lookahead(x.belief, x.q, steps=2)
+    assert np.allclose(got, _two_step_reference(eng, m, cl, dfa, x.belief, x.q), atol=1e-12)
+    # the root of an init="lookahead2" search starts from it, the other nodes from one step
+    e2 = _engine(m, cl, dfa, init="lookahead2", n_init=4)
+    assert np.allclose(e2._tree.act_V[:m.n_actions], got)
+    assert e2.prior_counts().tolist() == [4] * m.n_actions
+    if problem == "diagnose":
+        # test first, treat after: two steps ahead a test is worth more than any treatment
+        tests = [m.actions.index(a) for a in ("blood", "scan")]
+        treats = [m.actions.index(a) for a in ("treat_a", "treat_b", "treat_c")]
+        assert min(got[tests]) > max(got[treats])
+    with pytest.raises(ValueError, match="steps"):
+        eng.lookahead(x.belief, x.q, steps=3)
+
+
+def test_a_quantifier_over_a_variable_is_a_marginal_max():
+    """``any f: P(fault == f) > c`` is a max over the marginal of ``fault``: its atoms are
+    measured on the log scale from 1/k, which makes the even split the best first probe."""
+    from pathlib import Path
+
+    from sciltl.compiler.frontend import compile_file
+    from sciltl.compiler.labeling import lower
+    from sciltl.runtime.mcts.engine import heur_arrays, marginal_max_groups
+    spec = compile_file(Path(__file__).parents[1] / "bench" / "problems" / "probe.sciltl")
+    m = spec.program.model
+    cl = compile_labeling(lower(spec.abstraction), m.n_states)
+    groups = marginal_max_groups(cl)
+    assert [len(g) for g in groups] == [12]
+    h = heur_arrays(cl, spec.dfa)
+    assert h.atom_log[groups[0]].all() and np.allclose(h.atom_lo[groups[0]], 1 / 12)
+    eng = MCTSEngine(m, cl, spec.dfa)
+    x = initial_state(m, cl, spec.dfa)
+    la = eng.lookahead(x.belief, x.q)
+    probes = la[[m.actions.index(f"p{k}") for k in range(1, 12)]]
+    assert probes.argmax() == 5 and np.all(np.diff(probes[:6]) > 0)   # p6, the middle
+
+
+def test_marginal_groups_need_one_threshold_and_disjoint_sets():
+    from sciltl.core.labels import LinearAtom
+    from sciltl.runtime.mcts.engine import marginal_max_groups
+    m = tiger()
+
+    def at(states, op=">", c=0.9):
+        return LinearAtom(np.array(states, np.int64), np.ones(len(states)), op, c)
+
+    def groups(atoms, prog):
+        lab = Labeling(atoms, [prog], ["p"])
+        return marginal_max_groups(compile_labeling(lab, m.n_states))
+    two = [at([0]), at([1])]
+    assert groups(two, ("or", (("atom", 0), ("atom", 1)))) == [[0, 1]]
+    assert groups(two, ("and", (("atom", 0), ("atom", 1)))) == []
+    other = [at([0]), at([1], c=0.8)]
+    assert groups(other, ("or", (("atom", 0), ("atom", 1)))) == []
+    overlap = [at([0, 1]), at([1])]
+    assert groups(overlap, ("or", (("atom", 0), ("atom", 1)))) == []
+    below = [at([0], "<"), at([1], "<")]
+    assert groups(below, ("or", (("atom", 0), ("atom", 1)))) == []

@@ -218,9 +218,10 @@ def add_planner(p: argparse.ArgumentParser) -> None:
     p.add_argument("--rollout", choices=["uniform", "greedy", "lookahead"], default=d.rollout,
                    help="rollout policy: uniform (the paper's), greedy (toward acceptance) or "
                         "lookahead (the spec-guided one-step lookahead; the default)")
-    p.add_argument("--init", choices=["none", "lookahead"], default=d.init,
-                   help="node initialisation: none (the paper's Algorithm 1) or lookahead "
-                        "(a spec-guided prior; the default)")
+    p.add_argument("--init", choices=["none", "lookahead", "lookahead2"], default=d.init,
+                   help="node initialisation: none (the paper's Algorithm 1), lookahead "
+                        "(a spec-guided one-step prior) or lookahead2 (the same, two steps "
+                        "ahead at the root; the default)")
     p.add_argument("--n-init", type=int_range(0, 1 << 24), default=d.n_init, metavar="N",
                    help="pseudo-visits of the lookahead prior per action")
     p.add_argument("--horizon-depth", choices=["on", "off"], default=None,

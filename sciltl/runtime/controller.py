@@ -23,7 +23,7 @@ from sciltl.core.model import Model
 from sciltl.errors import SciltlError
 from sciltl.runtime.belief import SparseBelief, _action_index, _obs_index
 from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
-from sciltl.runtime.limits import MAX_THREADS, MCTSSettings
+from sciltl.runtime.limits import EVERY_STEP, MAX_THREADS, MCTSSettings
 from sciltl.runtime.product import (RUNNING, Outcome, ProductState, check_compatible,
                                     initial_state, step)
 
@@ -39,7 +39,7 @@ class Controller:
                  reuse: bool = False, seed: int = 0, time_budget: float | None = None,
                  greedy_eps: float = 0.25, init: "str | InitHook" = "none", n_init: int = 2,
                  horizon_depth: bool = False, horizon: int | None = None,
-                 lookahead_eps: float = 0.0, lookahead_steps: int = 3,
+                 lookahead_eps: float = 0.0, lookahead_steps: int = EVERY_STEP,
                  threads: int = 1) -> None:
         """``init``: the node initialisation (``MCTSEngine``'s: 'none', 'lookahead' or a
         callable on ``(belief, q)``); ``horizon``: the steps the run may take, so that with
@@ -237,7 +237,7 @@ def search_warnings(roots: list[dict]) -> list[str]:
     if blind:
         out.append(f"{blind} of {n} decisions ({100 * blind / n:.0f}%) were taken with no "
                    "simulation reaching acceptance: the search was blind there; raise --sims "
-                   "or --depth (or use --rollout lookahead --init lookahead, the defaults)")
+                   "or --depth (or use --rollout lookahead --init lookahead2, the defaults)")
     if close:
         out.append(f"{close} of {n} decisions ({100 * close / n:.0f}%) chose an action whose "
                    "estimate is within two standard errors of the runner-up's; raise --sims "

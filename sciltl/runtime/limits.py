@@ -14,6 +14,8 @@ from sciltl.errors import SciltlError
 MAX_TREE_NODES = 1 << 24
 # Trees searched at once for one decision (``--threads``; each holds its share of the tree).
 MAX_THREADS = 256
+# ``lookahead_steps`` meaning every step of a rollout (a rollout never runs past its depth).
+EVERY_STEP = 1 << 30
 
 
 def tree_bytes_per_node(n_actions: int) -> int:
@@ -44,8 +46,9 @@ class MCTSSettings:
     time_budget: float | None = None
     greedy_eps: float = 0.25        # 'greedy' rollouts: chance of a uniform action instead
     lookahead_eps: float = 0.0      # 'lookahead' rollouts: the same
-    lookahead_steps: int = 3        # 'lookahead' rollouts: steps guided, uniform after them
-    init: str = "lookahead"         # node initialisation ⟨V̂_init, N_init⟩: 'none' | 'lookahead'
+    lookahead_steps: int = EVERY_STEP   # 'lookahead' rollouts: steps guided, uniform after
+    init: str = "lookahead2"        # node initialisation ⟨V̂_init, N_init⟩: 'none' |
+    #                                 'lookahead' | 'lookahead2' (two steps at the root)
     n_init: int = 10                # its pseudo-visits per action
     horizon_depth: bool = True      # at real step t of a run of H steps, search at most H - t
     threads: int = 1                # trees searched at once per decision (mcts.parallel)

@@ -32,12 +32,13 @@ from sciltl.core.dfa import DFA
 from sciltl.core.labels import Labeling
 from sciltl.core.model import Model
 from sciltl.runtime.belief import SparseBelief
-from sciltl.runtime.labeling_eval import CompiledLabeling, compile_labeling
+from sciltl.runtime.labeling_eval import (
+    P_ATOM, P_CONST, P_NOT, P_OR, CompiledLabeling, compile_labeling)
 from sciltl.runtime.limits import MAX_TREE_NODES
 from sciltl.runtime.mcts.kernels import (
     ST_ACCEPT, ST_RUNNING, ST_STUCK, ST_TRAP, DFAArrays, HeurArrays, LabelArrays, ModelArrays,
-    Scratch, Tree, _allowed, _bupdate, _letter, _lookahead, _new_root, _reroot, _rollouts,
-    _search)
+    Scratch, Tree, _allowed, _bupdate, _letter, _lookahead, _lookahead2, _new_root, _reroot,
+    _rollouts, _search)
 from sciltl.runtime.product import dfa_distance
 
 __all__ = ["INITS", "ROLLOUTS", "ST_ACCEPT", "ST_RUNNING", "ST_STUCK", "ST_TRAP", "InitHook",
@@ -47,7 +48,7 @@ __all__ = ["INITS", "ROLLOUTS", "ST_ACCEPT", "ST_RUNNING", "ST_STUCK", "ST_TRAP"
 ROLLOUTS = {"uniform": 0, "greedy": 1, "lookahead": 2}
 # Built-in node initialisations (the paper's ⟨V̂_init, N_init⟩ hook): none (Algorithm 1) or the
 # one-step spec-guided lookahead (kernels._init_node).
-INITS = {"none": 0, "lookahead": 1}
+INITS = {"none": 0, "lookahead": 1, "lookahead2": 2}
 # A node initialisation given from Python: (belief, DFA state) -> (V̂_init per action, N_init
 # per action), or None to leave the node as Algorithm 1 does.
 InitHook = Callable[[SparseBelief, int], "tuple[np.ndarray, np.ndarray] | None"]
@@ -184,9 +185,122 @@ def dfa_arrays(dfa: DFA) -> DFAArrays:
                      trap=int(dfa.trap), dist=dfa_distance(dfa))
 
 
-def heur_arrays(cl: CompiledLabeling, dfa: DFA) -> HeurArrays:
+def marginal_max_groups(cl: CompiledLabeling) -> list[list[int]]:
+    """The atoms that together say ``max_x P(X = x) > c``: the operands of an ``or`` (nested
+    ones flattened) that are all ``P(set) > c`` (or ``>=``) with coefficients 1, one
+    threshold, pairwise disjoint sets, at least two of them, as a quantifier ``any x: P(X ==
+    x) > c`` gives. Each group is a max over a marginal, as an extreme atom is one over
+    states: the heuristic measures both alike (``heur_arrays``)."""
+    sets = [cl.inv_coef[cl.inv_atom == i] for i in range(cl.n_atoms)]
+    members = [np.nonzero(cl.inv_atom == i)[0] for i in range(cl.n_atoms)]
+    owner = np.searchsorted(cl.inv_ptr, np.arange(len(cl.inv_atom)), side="right") - 1
+
+    def plain(i: int) -> bool:
+        return (int(cl.atom_kind[i]) == 0 and int(cl.atom_op[i]) <= 1
+                and float(cl.atom_c[i]) > 0.0 and len(sets[i]) > 0
+                and bool(np.all(sets[i] == 1.0)))
+
+    groups: list[list[int]] = []
+    for pi in range(cl.n_props):
+        stack: list[list[int] | None] = []
+        for k in range(int(cl.prop_start[pi]), int(cl.prop_start[pi + 1])):
+            op, arg = int(cl.prog_op[k]), int(cl.prog_arg[k])
+            if op == P_ATOM:
+                stack.append([arg] if plain(arg) else None)
+            elif op == P_CONST:
+                stack.append(None)
+            elif op == P_NOT:
+                stack[-1] = None
+            else:
+                top = stack[len(stack) - arg:]
+                del stack[len(stack) - arg:]
+                if op == P_OR and all(t is not None for t in top):
+                    stack.append([a for t in top for a in t])   # type: ignore[union-attr]
+                else:
+                    groups.extend(t for t in top if t is not None and len(t) > 1)
+                    stack.append(None)
+        groups.extend(t for t in stack if t is not None and len(t) > 1)
+    out = []
+    for g in groups:
+        c = {float(cl.atom_c[i]) for i in g}
+        states = np.concatenate([owner[members[i]] for i in g])
+        if len(c) == 1 and len(np.unique(states)) == len(states):
+            out.append(sorted(set(g)))
+    return out
+
+
+REACH_GAMMA = 0.9            # a reach atom's potential: this factor per step from its set
+REACH_MAX_ENTRIES = 1 << 22  # R·S of the potentials (32 MiB), at most: atoms past it get none
+REACH_MAX_EDGES = 1 << 24    # transitions of a model whose potentials are computed, at most
+
+
+def _steps_to(model: Model, target: np.ndarray) -> np.ndarray:
+    """Per state, the fewest transitions (any actions, any positive probability) to a state
+    of ``target`` (bool (S,)); -1 where none leads there."""
+    S = model.n_states
+    src = np.concatenate([np.repeat(np.arange(S), np.diff(model.T_indptr[a]))
+                          for a in range(model.n_actions)])
+    dst = np.concatenate([np.asarray(ix, np.int64) for ix in model.T_indices])
+    keep = np.concatenate([np.asarray(pr) > 0 for pr in model.T_probs])
+    src, dst = src[keep], dst[keep]
+    order = np.argsort(dst, kind="stable")
+    pred = src[order]
+    ptr = np.zeros(S + 1, np.int64)
+    np.cumsum(np.bincount(dst, minlength=S), out=ptr[1:])
+    d = np.full(S, -1, np.int64)
+    frontier = np.nonzero(target)[0]
+    d[frontier] = 0
+    k = 0
+    while frontier.size:
+        k += 1
+        lens = ptr[frontier + 1] - ptr[frontier]
+        tot = int(lens.sum())
+        # the predecessors of the whole frontier in one gather (no loop over its states)
+        at = np.repeat(ptr[frontier] - np.cumsum(lens) + lens, lens) + np.arange(tot)
+        cand = pred[at]
+        cand = np.unique(cand[d[cand] < 0])
+        d[cand] = k
+        frontier = cand
+    return d
+
+
+def reach_potentials(model: Model, cl: CompiledLabeling,
+                     skip: set[int]) -> tuple[np.ndarray, np.ndarray]:
+    """The reach atoms (``P(set) > c`` with coefficients 1, ``c > 0``, whose set other states
+    can move into) and per such atom ``REACH_GAMMA^d(s)``, ``d`` the fewest steps from ``s``
+    to its set: a belief's mass near the set counts toward it, discounted, where its plain
+    value ``P(set)`` gives no direction until mass arrives (``P(pos == 0) >= 1`` reads 0 one
+    cell away as six). Returns ``(row per atom or -1, W)``."""
+    S = cl.n_states
+    rows = np.full(max(cl.n_atoms, 1), -1, np.int64)
+    W: list[np.ndarray] = []
+    if sum(len(ix) for ix in model.T_indices) > REACH_MAX_EDGES:
+        return rows, np.zeros((0, S))    # checked before the edge arrays are built
+    for i in range(cl.n_atoms):
+        if i in skip or int(cl.atom_kind[i]) != 0 or int(cl.atom_op[i]) > 1 \
+                or not float(cl.atom_c[i]) > 0.0:
+            continue
+        sel = cl.inv_atom == i
+        coef = cl.inv_coef[sel]
+        if len(coef) == 0 or not np.all(coef == 1.0):
+            continue
+        if (len(W) + 1) * S > REACH_MAX_ENTRIES:
+            break
+        target = np.zeros(S, np.bool_)
+        owner = np.searchsorted(cl.inv_ptr, np.nonzero(sel)[0], side="right") - 1
+        target[owner] = True
+        d = _steps_to(model, target)
+        if not np.any(d > 0):
+            continue            # nothing moves into the set: the plain value is all there is
+        rows[i] = len(W)
+        W.append(np.where(d >= 0, REACH_GAMMA ** np.maximum(d, 0), 0.0))
+    return rows, (np.stack(W) if W else np.zeros((0, S)))
+
+
+def heur_arrays(cl: CompiledLabeling, dfa: DFA, model: Model | None = None) -> HeurArrays:
     """What the spec-guided heuristic reads: each DFA state's good letters (those that lower
-    its distance to acceptance) and each atom's range of values."""
+    its distance to acceptance), each atom's range of values, and (given the ``model``) the
+    reach potentials of ``reach_potentials``."""
     dist = dfa_distance(dfa)
     Q = dfa.n_states
     delta = np.asarray(dfa.delta)
@@ -218,13 +332,27 @@ def heur_arrays(cl: CompiledLabeling, dfa: DFA) -> HeurArrays:
             if n_named < S:  # states it does not name count with 0
                 cmin, cmax = min(cmin, 0.0), max(cmax, 0.0)
             lo[i], hi[i] = cmin, cmax
+    # A group saying max_x P(X = x) > c: each member on the log scale from 1/k (the
+    # marginal spread evenly over its k values) to 1, like a max atom. On the linear scale
+    # the expected largest marginal after a noiseless test is the same for every split of
+    # the suspects, so the lookahead could not tell the middle probe from an end one
+    # (bench/problems/probe.sciltl: all eleven probes valued 0.363); on the log scale it can.
+    grouped: set[int] = set()
+    for grp in marginal_max_groups(cl) if na else []:
+        for i in grp:
+            lo[i], hi[i], lg[i] = 1.0 / len(grp), 1.0, True
+            grouped.add(i)
     c = np.asarray(cl.atom_c, np.float64) if na else np.zeros(1)
+    if model is not None:
+        reach, W = reach_potentials(model, cl, grouped)
+    else:
+        reach, W = np.full(max(na, 1), -1, np.int64), np.zeros((0, cl.n_states))
 
     def g(x: np.ndarray) -> np.ndarray:
         return np.where(lg, np.log(np.maximum(x, 1e-300)), x)
     return HeurArrays(good_ptr=ptr, good_let=np.asarray(lets, np.int64).reshape(-1),
                       dmax=int(finite.max()) if finite.size else 0, atom_lo=lo, atom_hi=hi,
-                      atom_log=lg, g_lo=g(lo), g_c=g(c), g_hi=g(hi))
+                      atom_log=lg, g_lo=g(lo), g_c=g(c), g_hi=g(hi), reach=reach, W=W)
 
 
 def _scratch(S: int, A: int, cl: CompiledLabeling) -> Scratch:
@@ -237,7 +365,7 @@ def _scratch(S: int, A: int, cl: CompiledLabeling) -> Scratch:
                    ok=np.zeros(A, np.uint8), cand=np.zeros(A, np.int32),
                    pidx=np.zeros(S, np.int32), pp=np.zeros(S), tau=np.zeros(na),
                    mu=np.zeros(cl.n_props), fstack=np.zeros(max(len(cl.prog_op), 1) + 1),
-                   la=np.zeros(max(A, 1)))
+                   la=np.zeros(max(A, 1)), vr=np.zeros(na))
 
 
 def _tree(nodes: int, pool: int, A: int) -> Tree:
@@ -282,7 +410,8 @@ class MCTSEngine:
 
     ``init`` is the node initialisation ⟨V̂_init, N_init⟩ of the paper: ``"none"``
     (Algorithm 1: a new node's actions start unvisited), ``"lookahead"`` (the built-in
-    spec-guided prior, ``n_init`` pseudo-visits each), or a Python callable on
+    spec-guided prior, ``n_init`` pseudo-visits each), ``"lookahead2"`` (the same, with the
+    two-step value at the root of each search), or a Python callable on
     ``(belief, q)`` returning the values and counts per action (``InitHook``), applied to
     every new node; a callable makes the search run one simulation per compiled call.
 
@@ -333,7 +462,7 @@ class MCTSEngine:
             self._model = model_arrays(model)
             self._lab = labeling_arrays(self.cl, self.A)
             self._dfa = dfa_arrays(dfa)
-            self._heur = heur_arrays(self.cl, dfa)
+            self._heur = heur_arrays(self.cl, dfa, model)
         self._scr = _scratch(self.S, self.A, self.cl)
         self._path = np.zeros(self.depth + 2, np.int64)
         self._cdf = np.zeros(self.S)
@@ -376,7 +505,7 @@ class MCTSEngine:
                 self._tree = out
                 # The kept root's pseudo-visits: the built-in prior's (a hook's are not kept).
                 ok = self._tree.act_ok[:self.A] == 1
-                self._prior_N = np.where(ok & (self._init_code == 1), self.n_init, 0)
+                self._prior_N = np.where(ok & (self._init_code >= 1), self.n_init, 0)
                 return True
         self.reset(belief, q)
         return False
@@ -429,11 +558,19 @@ class MCTSEngine:
         t0 = time.perf_counter()
         while True:
             if time_budget is not None:
-                if time.perf_counter() - t0 >= time_budget:
+                spent = time.perf_counter() - t0
+                if spent >= time_budget:
                     break
-                # small chunks: a search whose simulations cost more must not overrun the
-                # budget by more (with 256, the lookahead overran the old search's by 2-4x)
-                want = 32 if sims is None else min(32, sims - done)
+                # The first chunk is small (a search whose simulations cost more must not
+                # overrun the budget: with 256, the lookahead overran the old search's by
+                # 2-4x); later ones fill half the time left at the rate measured so far. Fixed
+                # chunks of 32 spent two thirds of a cheap search's budget entering the kernel
+                # (~0.1 ms per call for its bundles: diagnose ran 720 simulations in 3 ms, and
+                # 2,000 in 2.5 ms at a fixed count).
+                want = 32 if done == 0 else max(32, int(0.5 * (time_budget - spent)
+                                                        * done / spent))
+                if sims is not None:
+                    want = min(want, sims - done)
                 # A time budget alone must not grow the tree without bound: stop at the cap.
                 want = min(want, MAX_TREE_NODES - 1 - self.n_nodes)
             else:
@@ -482,12 +619,20 @@ class MCTSEngine:
                         self._scr, self._rng)
         return float(tot) / n
 
-    def lookahead(self, belief: SparseBelief, q: int) -> np.ndarray:
+    def lookahead(self, belief: SparseBelief, q: int, steps: int = 1) -> np.ndarray:
         """The built-in prior at ``(belief, q)``: per action the expected spec-guided value one
-        step ahead (-1 for an action not allowed)."""
+        step ahead (-1 for an action not allowed); with ``steps=2`` the two-step value that
+        ``init="lookahead2"`` gives a root (1 at acceptance after the action, 0 at the trap,
+        else the best one-step value of the posterior's allowed actions)."""
+        if steps not in (1, 2):
+            raise ValueError(f"lookahead steps must be 1 or 2, not {steps!r}")
         idx = belief.idx.astype(np.int32)
         if self._model.has_avail:
             _allowed(idx, 0, belief.support_size, self._model.avail, True, self._scr.ok)
+        if steps == 2:
+            return _lookahead2(idx, belief.p.copy(), np.int64(0), belief.support_size, int(q),
+                               self._model, self._lab, self._dfa, self._heur, self._scr,
+                               np.empty(self.A))
         return _lookahead(idx, belief.p.copy(), 0, belief.support_size, 1.0, int(q),
                           self._model, self._lab, self._dfa, self._heur, self._scr).copy()
 

@@ -114,6 +114,7 @@ class Scratch(NamedTuple):
     mu: np.ndarray      # float64 (props,): fuzzy proposition truths
     fstack: np.ndarray  # float64: the fuzzy program stack
     la: np.ndarray      # float64 (A,): one-step lookahead values (_lookahead)
+    vr: np.ndarray      # float64 (atoms,): reach potentials of a posterior (_lookahead)
 
 
 class HeurArrays(NamedTuple):
@@ -129,6 +130,9 @@ class HeurArrays(NamedTuple):
     g_lo: np.ndarray        # float64 (atoms,): lo, c, hi on that scale (computed once: the
     g_c: np.ndarray         # logs cost more than the rest of a lookahead step)
     g_hi: np.ndarray
+    reach: np.ndarray       # int64 (atoms,): the atom's row of W, -1 for none
+    W: np.ndarray           # float64 (R, S): per reach atom, REACH_GAMMA^(steps from s to
+    #                         its set); R may be 0
 
 
 class Tree(NamedTuple):
@@ -658,8 +662,11 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
 
     Each atom gets a fuzzy truth ``tau`` (above 0.5 iff it holds): its margin ``p·b - c``
     as a fraction of the way from the far end of its range to the threshold (a max atom,
-    like ``‖b‖∞ > c``, on a log scale: the min-entropy still missing, which prefers
-    splitting the suspects evenly); propositions combine them by min/max/1-x; ``phi`` is the
+    like ``‖b‖∞ > c``, or a group of atoms that is a max over a marginal, on a log scale:
+    the min-entropy still missing, which prefers splitting the suspects evenly; a false
+    reach atom ``P(set) > c`` reads its reach potential ``scr.vr`` where that is larger:
+    the mass near the set, discounted per step, ``engine.reach_potentials``); propositions
+    combine them by min/max/1-x; ``phi`` is the
     best mean agreement of the propositions with one of ``q``'s good letters, where a
     proposition that already has the letter's truth agrees fully (a margin pushed past its
     threshold is worth nothing more) and one that must flip agrees by its fuzzy truth."""
@@ -681,9 +688,13 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
     hi = heur.g_hi
     gc = heur.g_c
     lg = heur.atom_log
+    reach = heur.reach
+    vr = scr.vr
     na = atom_op.shape[0]
     for i in range(na):
         v = val[i]
+        if reach[i] >= 0 and not truth[i]:
+            v = max(v, vr[i])   # mass a few steps from the set counts, discounted
         if lg[i]:
             v = math.log(max(v, 1e-300))
         c = gc[i]
@@ -754,7 +765,8 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
     """One-step lookahead on the exact belief: ``scr.la[a]`` = the expectation, over the
     observation, of ``_soft_value`` of the posterior after ``a`` (-1 for an action not
     allowed, per ``scr.ok`` when the model restricts actions). The prediction is scattered
-    once per action and read back once per observation (without clearing it in between)."""
+    once per action and read back once per observation (without clearing it in between);
+    each posterior's reach potentials (``heur.W``) are summed over its support."""
     T_ptr = model.T_ptr
     T_idx = model.T_idx
     T_p = model.T_p
@@ -768,6 +780,11 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
     pidx = scr.pidx
     pp = scr.pp
     la = scr.la
+    vr = scr.vr
+    reach = heur.reach
+    W = heur.W
+    R = W.shape[0]
+    na = reach.shape[0]
     A = ok.shape[0]
     Z = Ot.shape[1]
     for a in range(A):
@@ -799,6 +816,14 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
             if n == 0 or not tot > 0.0:
                 continue
             m = _letter(pidx, pp, 0, n, lo, hi, tot, vmax, vmin, True, lab, scr) | act_bits[a]
+            if R > 0:
+                for i in range(na):
+                    r = reach[i]
+                    if r >= 0:
+                        x = 0.0
+                        for k in range(n):
+                            x += pp[k] * W[r, pidx[k]]
+                        vr[i] = x / tot
             tv += tot * _soft_value(delta[q, m], m, n, lab, dfa, heur, scr)
             tw += tot
         for j in range(lo, hi + 1):
@@ -808,11 +833,66 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
 
 
 @njit(cache=True)
-def _pick_lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr, st):
-    """The allowed action of largest ``_lookahead`` value, ties uniformly at random."""
-    la = _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr)
-    ok = scr.ok
+def _lookahead2(bidx, bp, boff, blen, q, model, lab, dfa, heur, scr, out):
+    """Two-step lookahead on the exact (normalized) belief: ``out[a]`` = the expectation,
+    over the observation, of the value of the posterior after ``a``: 1 at acceptance, 0 at
+    the trap, else the best ``_lookahead`` value of its allowed actions (-1 for ``a`` not
+    allowed). ``(A·Z)²`` posteriors: for a root, once per decision, not for every node. It
+    sees what one step cannot: a test whose answer makes the next treatment right, a move
+    that makes the next measurement sharper. Leaves ``scr.ok`` as it found it."""
     has_avail = model.has_avail
+    avail = model.avail
+    accepting = dfa.accepting
+    delta = dfa.delta
+    act_bits = lab.act_bits
+    ok = scr.ok
+    acc = scr.acc
+    rb_idx = scr.rb_idx
+    rb_p = scr.rb_p
+    A = ok.shape[0]
+    Z = model.Ot.shape[1]
+    S = acc.shape[0]
+    ok0 = ok.copy()
+    zero = np.int64(0)
+    for a in range(A):
+        if has_avail and ok0[a] == 0:
+            out[a] = -1.0
+            continue
+        tw = 0.0
+        tv = 0.0
+        for o in range(Z):
+            n, tot, vmax, vmin = _update(bidx, bp, boff, blen, 1.0, a, o, model, acc, rb_idx,
+                                         rb_p, zero)
+            if n == 0:
+                continue
+            for k in range(n):
+                rb_p[k] = rb_p[k] / tot
+            q2 = delta[q, _letter(rb_idx, rb_p, zero, n, zero, S - 1, 1.0, 0.0, 0.0, False,
+                                  lab, scr) | act_bits[a]]
+            v = 0.0
+            if accepting[q2]:
+                v = 1.0
+            elif q2 != dfa.trap:
+                nok = A
+                if has_avail:
+                    nok = _allowed(rb_idx, zero, n, avail, has_avail, ok)
+                if nok > 0:
+                    la = _lookahead(rb_idx, rb_p, zero, n, 1.0, q2, model, lab, dfa, heur, scr)
+                    for b in range(A):
+                        if not has_avail or ok[b] == 1:
+                            v = max(v, la[b])
+            tv += tot * v
+            tw += tot
+        out[a] = tv / tw if tw > 0.0 else 0.0
+    for b in range(A):
+        ok[b] = ok0[b]
+    return out
+
+
+@njit(cache=True)
+def _pick_lookahead(la, ok, has_avail, st):
+    """The allowed action of largest lookahead value ``la`` (``_lookahead``'s), ties
+    uniformly at random."""
     best = -2.0
     a = -1
     nties = 0
@@ -832,10 +912,12 @@ def _pick_lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr, 
 
 
 @njit(cache=True)
-def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, model, lab, dfa,
-             heur, scr, st):
+def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fresh, model, lab,
+             dfa, heur, scr, st):
     """Return of a rollout from the belief at ``b[boff:boff+blen]`` (DFA state ``q``, hidden
     state ``s``, ``depth`` actions from the root): 1 if acceptance comes within ``dmax``.
+    ``fresh``: ``scr.la`` already holds ``_lookahead`` of that belief (the prior the search
+    has just given the node the rollout starts from), so the first guided step reads it.
 
     Policies: ``0`` uniform over the allowed actions; ``1`` the greedy choice of ``_greedy``
     with probability ``1 - geps``, uniform otherwise; ``2`` the best one-step lookahead
@@ -881,7 +963,11 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, mode
             a = _greedy(bidx, bp, boff, blen, scale, q, model, lab, dfa, scr, st)
         elif policy == 2 and lsteps > 0 and (geps <= 0.0 or _rand(st) >= geps):
             lsteps -= 1
-            a = _pick_lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr, st)
+            if fresh:
+                la = scr.la
+            else:
+                la = _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr)
+            a = _pick_lookahead(la, ok, has_avail, st)
         else:
             a = _randint(st, nok)
             if has_avail:
@@ -923,6 +1009,7 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, mode
         buf = 1 - buf
         s = s2
         depth += 1
+        fresh = False
     return 0.0
 
 
@@ -931,10 +1018,10 @@ def _rollouts(n, s, bidx, bp, blen, q, dmax, policy, geps, lsteps, model, lab, d
               st):
     """Sum of the returns of ``n`` rollouts from one belief (a hook for tests and tuning)."""
     tot = 0.0
+    fresh = False
     for _ in range(n):
         tot += _rollout(s, bidx, bp, np.int64(0), blen, q, np.int64(0), dmax, policy, geps,
-                        lsteps, model, lab, dfa,
-                        heur, scr, st)
+                        lsteps, fresh, model, lab, dfa, heur, scr, st)
     return tot
 
 
@@ -1008,15 +1095,23 @@ def _new_root(q, n, init, n_init, model, lab, dfa, heur, scr, tree):
             node_status[0] = ST_STUCK
         for b in range(A):
             act_ok[b] = ok[b]
-    if init == 1 and node_status[0] == ST_RUNNING:
+    if init >= 1 and node_status[0] == ST_RUNNING:
         _init_node(np.int64(0), n_init, model, lab, dfa, heur, scr, tree)
+        if init == 2:
+            # the root's prior looks two steps ahead: its pseudo-visits keep their count
+            la2 = _lookahead2(pool_idx, tree.pool_p, np.int64(0), n, q, model, lab, dfa, heur,
+                              scr, np.empty(A))
+            for b in range(A):
+                if act_ok[b] == 1:
+                    act_V[b] = la2[b]
 
 
 @njit(cache=True, nogil=True)   # lets a Dask worker's event loop run during a search
 def _search(n_sims, dmax, c, policy, geps, lsteps, init, n_init, model, lab, dfa, heur, scr, tree,
             path, cdf, sqlog, rsq, st):
-    """Run up to ``n_sims`` simulations from node 0; returns how many ran. ``init`` 1 gives
-    every new node the built-in prior (``_init_node``, ``n_init`` pseudo-visits); 0 none.
+    """Run up to ``n_sims`` simulations from node 0; returns how many ran. ``init`` 1 or 2
+    gives every new node the built-in prior (``_init_node``, ``n_init`` pseudo-visits); 0
+    none (2 differs at the root only, which ``_new_root`` initialises).
     ``tree.fill[2]`` counts the simulations that reached acceptance.
 
     Stops early, before a simulation, when the node arrays or the belief pool could overflow
@@ -1157,10 +1252,13 @@ def _search(n_sims, dmax, c, policy, geps, lsteps, init, n_init, model, lab, dfa
             if stc == ST_ACCEPT:
                 R = 1.0
             elif stc == ST_RUNNING:
-                if init == 1:
+                # the prior's lookahead is the rollout's first guided step, on the same
+                # belief: computed once (a quarter of the default search's lookaheads)
+                fresh = init >= 1
+                if fresh:
                     _init_node(child, n_init, model, lab, dfa, heur, scr, tree)
                 R = _rollout(s2, pool_idx, pool_p, boff, n, q, depth, dmax, policy, geps, lsteps,
-                             model, lab, dfa, heur, scr, st)
+                             fresh, model, lab, dfa, heur, scr, st)
             break
         for k in range(plen):
             kk = path[k]

@@ -14,8 +14,13 @@ from sciltl.errors import SciltlError
 MAX_TREE_NODES = 1 << 24
 # Trees searched at once for one decision (``--threads``; each holds its share of the tree).
 MAX_THREADS = 256
-# ``lookahead_steps`` meaning every step of a rollout (a rollout never runs past its depth).
+# ``lookahead_steps`` meaning every step of a rollout (a rollout never runs past its depth)
+# that LOOKAHEAD_POSTERIORS allow: a guided step costs a posterior per action and observation,
+# so a rollout is guided for max(3, LOOKAHEAD_POSTERIORS // (A·Z)) steps. That is every step
+# on the benchmark problems and the drone (A·Z ≤ 36: 14 steps or more, past their horizons or
+# the depth of 20); an observation-heavy model gets fewer (hallway, 5 × 21: 4).
 EVERY_STEP = 1 << 30
+LOOKAHEAD_POSTERIORS = 512
 
 
 def tree_bytes_per_node(n_actions: int) -> int:

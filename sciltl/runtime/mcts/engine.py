@@ -34,7 +34,7 @@ from sciltl.core.model import Model
 from sciltl.runtime.belief import SparseBelief
 from sciltl.runtime.labeling_eval import (
     P_ATOM, P_CONST, P_NOT, P_OR, CompiledLabeling, compile_labeling)
-from sciltl.runtime.limits import MAX_TREE_NODES
+from sciltl.runtime.limits import EVERY_STEP, LOOKAHEAD_POSTERIORS, MAX_TREE_NODES
 from sciltl.runtime.mcts.kernels import (
     ST_ACCEPT, ST_RUNNING, ST_STUCK, ST_TRAP, DFAArrays, HeurArrays, LabelArrays, ModelArrays,
     Scratch, Tree, _allowed, _bupdate, _letter, _lookahead, _lookahead2, _new_root, _reroot,
@@ -423,7 +423,7 @@ class MCTSEngine:
                  depth: int = 20, c: float = 1.0, rollout: str = "uniform", seed: int = 0,
                  greedy_eps: float = 0.25, capacity: int = 4096,
                  init: "str | InitHook" = "none", n_init: int = 2,
-                 lookahead_eps: float = 0.0, lookahead_steps: int = 1 << 30,
+                 lookahead_eps: float = 0.0, lookahead_steps: int = EVERY_STEP,
                  shared: "MCTSEngine | None" = None) -> None:
         if rollout not in ROLLOUTS:
             raise ValueError(f"unknown rollout policy {rollout!r}; choose from {sorted(ROLLOUTS)}")
@@ -449,6 +449,9 @@ class MCTSEngine:
         # the kernels take one chance of a uniform step, that of the rollout policy in use
         self._eps = self.lookahead_eps if rollout == "lookahead" else self.greedy_eps
         self.lookahead_steps = int(lookahead_steps)
+        if self.lookahead_steps == EVERY_STEP:     # as many as the posterior budget allows
+            self.lookahead_steps = max(3, LOOKAHEAD_POSTERIORS
+                                       // max(1, model.n_actions * model.n_obs))
         self.A = model.n_actions
         self.S = model.n_states
         self._model: ModelArrays

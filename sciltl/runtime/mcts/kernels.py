@@ -666,7 +666,7 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
     the min-entropy still missing, which prefers splitting the suspects evenly; a false
     reach atom ``P(set) > c`` reads its reach potential ``scr.vr`` where that is larger:
     the mass near the set, discounted per step, ``engine.reach_potentials``); propositions
-    combine them by min/max/1-x; ``phi`` is the
+    combine them by mean (``and``), max (``or``) and 1-x (``not``); ``phi`` is the
     best mean agreement of the propositions with one of ``q``'s good letters, where a
     proposition that already has the letter's truth agrees fully (a margin pushed past its
     threshold is worth nothing more) and one that must flip agrees by its fuzzy truth."""
@@ -731,10 +731,20 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
                     sp += 1
                 elif op == 2:
                     fs[sp - 1] = 1.0 - fs[sp - 1]
+                elif op == 3:
+                    # `and`: the mean of its operands, not their min: with the min, progress
+                    # on one operand counts for nothing until every other has some
+                    # (`found_a & found_b`: looking for A was worth nothing before B)
+                    x = 0.0
+                    for t in range(sp - arg, sp):
+                        x += fs[t]
+                    sp -= arg
+                    fs[sp] = x / arg
+                    sp += 1
                 else:
                     x = fs[sp - arg]
                     for t in range(sp - arg + 1, sp):
-                        x = min(x, fs[t]) if op == 3 else max(x, fs[t])
+                        x = max(x, fs[t])
                     sp -= arg
                     fs[sp] = x
                     sp += 1

@@ -242,3 +242,30 @@ def test_marginal_groups_need_one_threshold_and_disjoint_sets():
     assert groups(overlap, ("or", (("atom", 0), ("atom", 1)))) == []
     below = [at([0], "<"), at([1], "<")]
     assert groups(below, ("or", (("atom", 0), ("atom", 1)))) == []
+
+
+def test_reach_potentials_count_steps_and_keep_to_their_budget(monkeypatch):
+    """On a chain 0 → 1 → … → S-1 (one action, a step right, the last state stays), the
+    potential of ``P(s = k) > c`` is 0.9^(k - s) left of k and 0 right of it (nothing leads
+    back); atoms past REACH_MAX_ENTRIES get none (checked before their rows are built)."""
+    import sciltl.runtime.mcts.engine as engine
+    from drone_fixture import dense_model
+    from sciltl.core.labels import LinearAtom
+    S = 8
+    T = np.zeros((1, S, S))
+    for s in range(S):
+        T[0, s, min(s + 1, S - 1)] = 1.0
+    m = dense_model(T, np.ones((1, S, 1)), np.eye(S)[0])
+    atoms = [LinearAtom(np.array([k], np.int64), np.ones(1), ">", 0.9) for k in range(S)]
+    lab = Labeling(atoms, [("and", tuple(("atom", k) for k in range(S)))], ["p"])
+    cl = compile_labeling(lab, S)
+    rows, W = engine.reach_potentials(m, cl, set())
+    assert rows[0] == -1                       # nothing leads into state 0
+    k = 5
+    assert np.allclose(W[rows[k]], [0.9 ** (k - s) if s <= k else 0.0 for s in range(S)])
+    monkeypatch.setattr(engine, "REACH_MAX_ENTRIES", 3 * S)
+    rows, W = engine.reach_potentials(m, cl, set())
+    assert W.shape == (3, S) and (rows >= 0).sum() == 3
+    monkeypatch.setattr(engine, "REACH_MAX_EDGES", 2 * S)   # two searches' worth of edges:
+    rows, W = engine.reach_potentials(m, cl, set())          # atom 0's (no row) and atom 1's
+    assert W.shape == (1, S) and rows.tolist() == [-1, 0] + [-1] * (S - 2)

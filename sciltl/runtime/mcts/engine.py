@@ -185,15 +185,28 @@ def dfa_arrays(dfa: DFA) -> DFAArrays:
                      trap=int(dfa.trap), dist=dfa_distance(dfa))
 
 
+def _entries_by_atom(cl: CompiledLabeling) -> list[np.ndarray]:
+    """Per atom, its entries in the inverted index (one sort, not a scan per atom: a
+    quantifier can make thousands of atoms over millions of entries)."""
+    order = np.argsort(cl.inv_atom, kind="stable")
+    ends = np.cumsum(np.bincount(cl.inv_atom, minlength=cl.n_atoms))
+    return np.split(order, ends[:-1]) if cl.n_atoms else []
+
+
+def _entry_states(cl: CompiledLabeling) -> np.ndarray:
+    """The state each entry of the inverted index belongs to."""
+    return np.repeat(np.arange(cl.n_states), np.diff(cl.inv_ptr))
+
+
 def marginal_max_groups(cl: CompiledLabeling) -> list[list[int]]:
     """The atoms that together say ``max_x P(X = x) > c``: the operands of an ``or`` (nested
     ones flattened) that are all ``P(set) > c`` (or ``>=``) with coefficients 1, one
     threshold, pairwise disjoint sets, at least two of them, as a quantifier ``any x: P(X ==
     x) > c`` gives. Each group is a max over a marginal, as an extreme atom is one over
     states: the heuristic measures both alike (``heur_arrays``)."""
-    sets = [cl.inv_coef[cl.inv_atom == i] for i in range(cl.n_atoms)]
-    members = [np.nonzero(cl.inv_atom == i)[0] for i in range(cl.n_atoms)]
-    owner = np.searchsorted(cl.inv_ptr, np.arange(len(cl.inv_atom)), side="right") - 1
+    members = _entries_by_atom(cl)
+    sets = [cl.inv_coef[e] for e in members]
+    owner = _entry_states(cl)
 
     def plain(i: int) -> bool:
         return (int(cl.atom_kind[i]) == 0 and int(cl.atom_op[i]) <= 1
@@ -231,7 +244,7 @@ def marginal_max_groups(cl: CompiledLabeling) -> list[list[int]]:
 
 REACH_GAMMA = 0.9            # a reach atom's potential: this factor per step from its set
 REACH_MAX_ENTRIES = 1 << 22  # R·S of the potentials (32 MiB), at most: atoms past it get none
-REACH_MAX_EDGES = 1 << 24    # transitions of a model whose potentials are computed, at most
+REACH_MAX_EDGES = 1 << 24    # transitions walked by all the atoms' searches together, at most
 
 
 def _steps_to(model: Model, target: np.ndarray) -> np.ndarray:
@@ -274,21 +287,25 @@ def reach_potentials(model: Model, cl: CompiledLabeling,
     S = cl.n_states
     rows = np.full(max(cl.n_atoms, 1), -1, np.int64)
     W: list[np.ndarray] = []
-    if sum(len(ix) for ix in model.T_indices) > REACH_MAX_EDGES:
+    edges = sum(len(ix) for ix in model.T_indices)
+    if edges > REACH_MAX_EDGES or cl.n_atoms == 0:
         return rows, np.zeros((0, S))    # checked before the edge arrays are built
+    members = _entries_by_atom(cl)
+    owner = _entry_states(cl)
+    searched = 0
     for i in range(cl.n_atoms):
         if i in skip or int(cl.atom_kind[i]) != 0 or int(cl.atom_op[i]) > 1 \
                 or not float(cl.atom_c[i]) > 0.0:
             continue
-        sel = cl.inv_atom == i
-        coef = cl.inv_coef[sel]
+        coef = cl.inv_coef[members[i]]
         if len(coef) == 0 or not np.all(coef == 1.0):
             continue
-        if (len(W) + 1) * S > REACH_MAX_ENTRIES:
+        # both budgets are checked before the search and the row they would pay for
+        if (len(W) + 1) * S > REACH_MAX_ENTRIES or (searched + 1) * edges > REACH_MAX_EDGES:
             break
+        searched += 1
         target = np.zeros(S, np.bool_)
-        owner = np.searchsorted(cl.inv_ptr, np.nonzero(sel)[0], side="right") - 1
-        target[owner] = True
+        target[owner[members[i]]] = True
         d = _steps_to(model, target)
         if not np.any(d > 0):
             continue            # nothing moves into the set: the plain value is all there is

@@ -269,3 +269,36 @@ def test_reach_potentials_count_steps_and_keep_to_their_budget(monkeypatch):
     monkeypatch.setattr(engine, "REACH_MAX_EDGES", 2 * S)   # two searches' worth of edges:
     rows, W = engine.reach_potentials(m, cl, set())          # atom 0's (no row) and atom 1's
     assert W.shape == (1, S) and rows.tolist() == [-1, 0] + [-1] * (S - 2)
+
+
+def test_exact_ties_go_to_the_step_that_makes_progress():
+    """A line 0 → 3 with `stay` first and `right`; `F P(s = 3) >= 1`. From state 2 every
+    guided simulation accepts through both actions (their estimates are exactly 1), so the
+    search cannot tell them apart; the lower index would stay put until the horizon. The
+    tie goes to the larger one-step lookahead: `right`, which lands now. Algorithm 1 keeps
+    its rule (more visits, then the lower index)."""
+    from drone_fixture import dense_model
+    from sciltl.core.labels import LinearAtom
+    S = 4
+    T = np.zeros((2, S, S))
+    for s in range(S):
+        T[0, s, s] = 1.0
+        T[1, s, min(s + 1, S - 1)] = 1.0
+    m = dense_model(T, np.ones((2, S, 1)), np.eye(S)[2], actions=("stay", "right"))
+    lab = Labeling([LinearAtom(np.array([3], np.int64), np.ones(1), ">=", 1.0)],
+                   [("atom", 0)], ["goal"])
+    cl = compile_labeling(lab, S)
+    dfa = DFA(props=("goal",), delta=np.array([[0, 1], [1, 1]], dtype=np.int32), init=0,
+              accepting=np.array([False, True]), trap=-1)
+    eng = _engine(m, cl, dfa, rollout="lookahead", init="lookahead2")
+    a = eng.search(200)
+    st = eng.root_stats()
+    assert st["values"] == [1.0, 1.0] and st["accepting_sims"] == 200
+    assert m.actions[a] == "right"
+    # without the tie-break the rule would stay put (more visits, then the lower index)
+    assert MCTSEngine._best(np.array(st["visits"]), np.array(st["values"]),
+                            np.ones(2, bool)) == 0
+    tie = eng.tie_values()
+    assert tie[1] == 1.0 and tie[0] < 1.0
+    plain = _engine(m, cl, dfa, rollout="uniform")
+    assert plain.tie_values() is None

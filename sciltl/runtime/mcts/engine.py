@@ -689,21 +689,49 @@ class MCTSEngine:
         return v
 
     def best_action(self) -> int:
-        """``argmax_a V̂(root, a)`` over tried actions; ties go to more visits, then lower index.
+        """``argmax_a V̂(root, a)`` over tried actions; ties go to more visits, then lower index
+        (with a built-in prior, first to the larger one-step lookahead: ``tie_values``).
         An action known only from its prior's pseudo-visits counts as untried.
 
         Before any simulation: the first allowed action (-1 if none)."""
         return self._best(self._tree.act_N[:self.A] - self._prior_N, self._tree.act_V[:self.A],
-                          self._tree.act_ok[:self.A] == 1)
+                          self._tree.act_ok[:self.A] == 1, self.tie_values)
+
+    def tie_values(self) -> np.ndarray | None:
+        """The spec-guided search's tie-break at the root: its one-step lookahead per action
+        (None for Algorithm 1, a Python hook, or a root that has stopped). Estimates tie
+        exactly when every simulation through the actions accepted; the search can no longer
+        tell them apart (on the drone, once the target is located, every move still lands
+        within the depth), and taking the lower index left the drone hovering next to the
+        landing corner until the horizon came close: 89 steps per run against 18. The
+        lookahead says which one makes progress now (it reads 1 for the step that lands)."""
+        t = self._tree
+        if self._init_code < 1 or int(t.node_status[0]) != ST_RUNNING:
+            return None
+        boff, n = int(t.node_boff[0]), int(t.node_blen[0])
+        if self._model.has_avail:
+            _allowed(t.pool_idx, boff, n, self._model.avail, True, self._scr.ok)
+        return _lookahead(t.pool_idx, t.pool_p, boff, n, 1.0, int(t.node_q[0]), self._model,
+                          self._lab, self._dfa, self._heur, self._scr).copy()
 
     @staticmethod
-    def _best(n: np.ndarray, v: np.ndarray, ok: np.ndarray) -> int:
-        """``best_action``'s rule on a root's real visits ``n``, values ``v``, allowed ``ok``."""
+    def _best(n: np.ndarray, v: np.ndarray, ok: np.ndarray,
+              tie: Callable[[], np.ndarray | None] | None = None) -> int:
+        """``best_action``'s rule on a root's real visits ``n``, values ``v``, allowed ``ok``;
+        ``tie`` gives the values that break an exact tie of the best estimates (computed only
+        when there is one)."""
+        tried = [a for a in range(len(n)) if ok[a] and n[a] > 0]
+        tv = None
+        if tie is not None and tried:
+            top = max(float(v[a]) for a in tried)
+            if sum(float(v[a]) == top for a in tried) > 1:
+                tv = tie()
         best, key = -1, None
         for a in range(len(n)):
             if not ok[a]:
                 continue
-            k = (1, float(v[a]), int(n[a])) if n[a] > 0 else (0, 0.0, 0)
+            t = float(tv[a]) if tv is not None else 0.0
+            k = (1, float(v[a]), t, int(n[a])) if n[a] > 0 else (0, 0.0, 0.0, 0)
             if key is None or k > key:
                 best, key = a, k
         return best

@@ -162,7 +162,8 @@ class ParallelEngine:
     def best_action(self) -> int:
         """``MCTSEngine.best_action``'s rule on the merged root."""
         N, V, P = self._merged()
-        return MCTSEngine._best(N - P, V, self.engines[0]._tree.act_ok[:self.A] == 1)
+        return MCTSEngine._best(N - P, V, self.engines[0]._tree.act_ok[:self.A] == 1,
+                                self.engines[0].tie_values)
 
     @property
     def root_value(self) -> float:

@@ -122,6 +122,12 @@ def test_root_stats_and_flags():
                            "accepting_sims": 0}) == (True, True)
     assert decision_flags({"visits": [900, 100], "values": [0.9, 0.1], "value": 0.9,
                            "accepting_sims": 800}) == (False, False)
+    # close estimates are flagged, unless every simulation accepted (nothing to separate)
+    close = {"visits": [30, 30], "values": [0.95, 0.9], "value": 0.95, "sims": 60,
+             "accepting_sims": 56}
+    assert decision_flags(close) == (False, True)
+    assert decision_flags({**close, "values": [1.0, 1.0], "accepting_sims": 60}) == (False,
+                                                                                   False)
     warn = search_warnings([{"visits": [5, 5], "values": [0.0, 0.0], "value": 0.0,
                              "accepting_sims": 0}])
     assert len(warn) == 1 and "blind" in warn[0] and "--sims" in warn[0]

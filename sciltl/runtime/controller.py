@@ -213,8 +213,13 @@ def decision_flags(root: dict) -> tuple[bool, bool]:
     """``(blind, unseparated)`` for one decision's root statistics (``root_stats``): blind when
     no simulation reached acceptance; unseparated when the chosen action's estimate is within
     two standard errors of the runner-up's (each ``sqrt((v(1-v) + 1/n) / n)`` over its ``n``
-    real visits; the ``1/n`` keeps a value of 0 or 1 from few visits from looking certain)."""
+    real visits; the ``1/n`` keeps a value of 0 or 1 from few visits from looking certain).
+    A decision whose every simulation reached acceptance is not unseparated: its actions tie
+    at 1 and more simulations cannot separate them (it flagged 892 of the drone's 894
+    decisions once its search accepted everywhere)."""
     blind = int(root.get("accepting_sims", 1)) == 0
+    if int(root.get("sims", 0)) > 0 and int(root.get("accepting_sims", 0)) == int(root["sims"]):
+        return blind, False
     tried = [(v, n) for v, n in zip(root["values"], root["visits"]) if v is not None and n > 0]
     if len(tried) < 2:
         return blind, False

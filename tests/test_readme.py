@@ -14,7 +14,8 @@ The rule for the README's blocks:
   test run or need a network or a cluster. Those are parsed with
   ``sciltl.cli.build_parser().parse_args(...)`` and every input file they name must exist in the
   repository; those marked ``shrink`` also run for real with ``--runs 1`` (``--runs 2`` with
-  ``--jobs``, so that the worker pool runs), so their options are exercised together.
+  ``--jobs``, so that the worker pool runs) and at most 12 steps, so their options are
+  exercised together.
   ``SKIP_BY_NAME`` lines (the installer and the test command itself) are skipped. Any other shell
   line fails the test: a new kind of command needs a rule here. ``PARSE_ONLY`` entries that match
   no README line fail too, so the list cannot go stale.
@@ -45,7 +46,7 @@ DOCS = sorted((ROOT / "docs").glob("*.md"))
 SKIP_BY_NAME = ("bash scripts/setup.sh", ".venv/bin/pytest")
 
 # (pattern, reason, shrink): lines the default test run only parses. With ``shrink`` the line
-# is also run with ``--runs 1`` (2 with ``--jobs``), nothing else changed.
+# is also run with ``--runs 1`` (2 with ``--jobs``) and a short horizon (``_shrunk``).
 PARSE_ONLY: list[tuple[str, str, bool]] = [
     (r"--runs 100\b", "the paper's experiment: 100 runs of about 20 decisions of 2000 simulations",
      True),
@@ -121,12 +122,22 @@ def _argv(line: str) -> list[str]:
     return words[1:]
 
 
+SHRUNK_HORIZON = "12"   # a shrunk run's steps: the options run together, not the mission
+
+
 def _shrunk(argv: list[str]) -> list[str]:
     """``--runs 2`` where the line spreads runs over ``--jobs`` (so the pool itself runs), else
-    ``--runs 1``; nothing else changed."""
+    ``--runs 1``; and at most ``SHRUNK_HORIZON`` steps (the same for a line that resumes a
+    folder: it must give the folder's settings). A drone run of the default search is about
+    20 decisions of half a second; nothing else changed."""
     out = list(argv)
     i = out.index("--runs")
     out[i + 1] = "2" if "--jobs" in out else "1"
+    if "--horizon" in out:
+        j = out.index("--horizon") + 1
+        out[j] = str(min(int(out[j]), int(SHRUNK_HORIZON)))
+    else:
+        out += ["--horizon", SHRUNK_HORIZON]
     return out
 
 

@@ -77,8 +77,9 @@ def test_compiled_dfa_is_the_hand_derived_one():
 def test_synth_end_to_end(tmp_path, capsys):
     out = tmp_path / "runs.json"
     fig = tmp_path / "fig.png"
+    # 30 steps: the default search's early drone decisions are the dear ones (docs/quality.md)
     assert main(["synth", str(EXAMPLES / "drone.sciltl"), "--runs", "4", "--sims", "300",
-                 "--quiet", "--json", str(out), "--plot", str(fig)]) == 0
+                 "--horizon", "30", "--quiet", "--json", str(out), "--plot", str(fig)]) == 0
     table = capsys.readouterr().out
     assert "successes" in table and "time per decision" in table
     doc = json.loads(out.read_text())

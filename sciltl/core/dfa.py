@@ -24,6 +24,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from sciltl.core import display, drawing
+from sciltl.core.graph import steps_back
 from sciltl.errors import SciltlError
 
 Letter = int | Iterable[str]
@@ -258,30 +259,15 @@ def reachable(delta: np.ndarray, init: int) -> np.ndarray:
 
 
 def coreachable(delta: np.ndarray, accepting: np.ndarray) -> np.ndarray:
-    """Boolean mask of the states from which some accepting state is reachable.
-
-    A backward BFS over the edges grouped by target: each level reads only the edges into
-    the states it reached last (a pass over the whole table per level cost F[<=10000]'s chain
-    ten thousand passes)."""
+    """Boolean mask of the states from which some accepting state is reachable
+    (``graph.steps_back`` over the table's edges)."""
     delta = np.asarray(delta)
     live = np.asarray(accepting, dtype=bool).copy()
     n = delta.shape[0]
     if not n or not delta.shape[1]:
         return live
-    order = np.argsort(delta.ravel(), kind="stable")
-    src = order // delta.shape[1]                 # edge sources, grouped by target
-    ptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(np.bincount(delta.ravel(), minlength=n), out=ptr[1:])
-    frontier = np.flatnonzero(live)
-    while frontier.size:
-        starts = ptr[frontier]
-        lens = ptr[frontier + 1] - starts
-        total = int(lens.sum())
-        at = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(total)
-        pred = np.unique(src[at])
-        frontier = pred[~live[pred]]
-        live[frontier] = True
-    return live
+    src = np.repeat(np.arange(n), delta.shape[1])
+    return steps_back(src, delta.ravel(), n, live) >= 0
 
 
 def is_trap(delta: np.ndarray, accepting: np.ndarray, q: int) -> bool:

@@ -29,6 +29,7 @@ from typing import Callable
 import numpy as np
 
 from sciltl.core.dfa import DFA
+from sciltl.core.graph import steps_back
 from sciltl.core.labels import Labeling
 from sciltl.core.model import Model
 from sciltl.runtime.belief import SparseBelief
@@ -255,26 +256,7 @@ def _steps_to(model: Model, target: np.ndarray) -> np.ndarray:
                           for a in range(model.n_actions)])
     dst = np.concatenate([np.asarray(ix, np.int64) for ix in model.T_indices])
     keep = np.concatenate([np.asarray(pr) > 0 for pr in model.T_probs])
-    src, dst = src[keep], dst[keep]
-    order = np.argsort(dst, kind="stable")
-    pred = src[order]
-    ptr = np.zeros(S + 1, np.int64)
-    np.cumsum(np.bincount(dst, minlength=S), out=ptr[1:])
-    d = np.full(S, -1, np.int64)
-    frontier = np.nonzero(target)[0]
-    d[frontier] = 0
-    k = 0
-    while frontier.size:
-        k += 1
-        lens = ptr[frontier + 1] - ptr[frontier]
-        tot = int(lens.sum())
-        # the predecessors of the whole frontier in one gather (no loop over its states)
-        at = np.repeat(ptr[frontier] - np.cumsum(lens) + lens, lens) + np.arange(tot)
-        cand = pred[at]
-        cand = np.unique(cand[d[cand] < 0])
-        d[cand] = k
-        frontier = cand
-    return d
+    return steps_back(src[keep], dst[keep], S, target)
 
 
 def reach_potentials(model: Model, cl: CompiledLabeling,

@@ -140,3 +140,59 @@ def test_check_counts_the_pruned_letters_in_words(tmp_path, capsys):
     f.write_text(TIGER + "spec s := F sureL | F sureR;")
     assert main(["check", str(f)]) == 0
     assert "DFA of 2 states (1 impossible letter pruned)" in capsys.readouterr().out
+
+
+def test_one_row_programs_are_decided_as_highs_decides_them():
+    """A program of at most one row is decided without HiGHS (a fractional knapsack); on random
+    ones, boxes that may be empty or miss the simplex included, the verdict is HiGHS's
+    wherever HiGHS's answer is not within its tolerance of the boundary."""
+    import numpy as np
+    from scipy.optimize import linprog
+
+    from sciltl.compiler import prune as P
+    rng = np.random.default_rng(11)
+    checked = 0
+    for _ in range(600):
+        n = int(rng.integers(1, 12))
+        a = rng.normal(size=n) * (rng.random() < 0.9)
+        lo = np.where(rng.random(n) < 0.3, rng.uniform(0, 0.5, n), 0.0)
+        hi = np.where(rng.random(n) < 0.3, rng.uniform(0, 1, n), 1.0)
+        t = float(rng.normal())
+        # the least a·x over the box and the simplex, or +inf where they do not meet
+        ref = linprog(a, A_eq=np.ones((1, n)), b_eq=[1.0],
+                      bounds=np.column_stack([lo, np.maximum(hi, lo)]), method="highs")
+        empty = bool((lo > hi).any()) or ref.status == 2
+        if not empty and abs(ref.fun - t) < 1e-6:
+            continue                     # on the boundary: either answer is sound
+        assert P._one_row_feasible(a, t, lo, hi) == (not empty and ref.fun <= t)
+        checked += 1
+    assert checked > 500
+
+
+@pytest.mark.parametrize("folder", ["examples", "bench/problems"])
+def test_every_shipped_spec_prunes_the_letters_highs_prunes(folder, monkeypatch):
+    """The one-row shortcut changes no verdict on the specs the project ships: each one's
+    impossible letters are those found with every program sent to HiGHS."""
+    from pathlib import Path
+
+    from scipy.optimize import linprog
+
+    from sciltl.compiler import prune as P
+    from sciltl.compiler.frontend import compile_file
+
+    def highs(a, t, lo, hi):
+        m = len(lo)
+        res = linprog(np.zeros(m), A_ub=a[None, :] if a.size else None,
+                      b_ub=[t] if a.size else None, A_eq=np.ones((1, m)), b_eq=[1.0],
+                      bounds=np.column_stack([lo, hi]), method="highs")
+        return res.status != 2
+
+    import numpy as np
+    root = Path(__file__).resolve().parents[1]
+    for f in sorted((root / folder).glob("*.sciltl")):
+        fast = compile_file(f)
+        with monkeypatch.context() as mp:
+            mp.setattr(P, "_one_row_feasible", highs)
+            ref = compile_file(f)
+        assert fast.pruned == ref.pruned and fast.dfa.dont_care == ref.dfa.dont_care, f.name
+        assert np.array_equal(fast.dfa.delta, ref.dfa.delta), f.name

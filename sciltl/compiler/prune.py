@@ -5,7 +5,8 @@ The abstraction treats propositions as independent, so the DFA reads all ``2**P`
 possible iff some point ``b`` of the belief simplex (``b >= 0``, ``sum b = 1``) satisfies every
 proposition it sets and falsifies every other one. Each proposition is a boolean combination of
 linear atoms, so a letter is a disjunction of conjunctions of atom literals (its DNF), and it is
-possible iff one conjunction is a feasible linear program (``scipy.optimize.linprog``, HiGHS).
+possible iff one conjunction is a feasible linear program (``scipy.optimize.linprog``, HiGHS;
+a program of at most one row is decided exactly without it, ``_one_row_feasible``).
 
 Soundness comes first: a letter is pruned only when every conjunction is proved infeasible. Strict
 comparisons are relaxed to their closure and every threshold is loosened by the tolerance, so a
@@ -95,13 +96,39 @@ class _NoSolver(Exception):
     """scipy is not installed: nothing can be proved impossible, so nothing is pruned."""
 
 
+# Slack granted before the one-row test below calls a program infeasible: about HiGHS's own
+# feasibility tolerance, so it prunes no letter HiGHS would keep.
+_ONE_ROW_TOL = 1e-7
+
+
+def _one_row_feasible(a: np.ndarray, t: float, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """Whether ``a·x <= t`` has a solution with ``lo <= x <= hi`` and ``sum x = 1`` (``a`` may be
+    empty: no row). Exact, without an LP solver: the least ``a·x`` over the box and the
+    hyperplane is a fractional knapsack, met by starting from ``lo`` and filling the rest of
+    the mass into the variables of smallest ``a`` first. False only past a slack of
+    ``_ONE_ROW_TOL``."""
+    if np.any(lo > hi + _ONE_ROW_TOL):
+        return False
+    slo, shi = float(lo.sum()), float(hi.sum())
+    if slo > 1.0 + _ONE_ROW_TOL or shi < 1.0 - _ONE_ROW_TOL:
+        return False
+    if a.size == 0:
+        return True
+    x = lo.copy()
+    left = max(1.0 - slo, 0.0)
+    for j in np.argsort(a, kind="stable"):
+        if left <= 0.0:
+            break
+        put = min(max(hi[j] - lo[j], 0.0), left)
+        x[j] += put
+        left -= put
+    least = float(a @ x)
+    return least <= t + _ONE_ROW_TOL * max(1.0, abs(t), float(np.abs(a).max()))
+
+
 def _feasible(cons: list[Constraint], n: int) -> bool:
-    """Whether some point of the belief simplex meets every constraint (False only when HiGHS
-    proves it infeasible)."""
-    try:
-        from scipy.optimize import linprog  # type: ignore[import-untyped]  # heavy: on first use
-    except ImportError:
-        raise _NoSolver() from None
+    """Whether some point of the belief simplex meets every constraint (False only when it is
+    proved infeasible: by ``_one_row_feasible`` for at most one row, else by HiGHS)."""
     if not cons:
         return True
     rows = [(a, t) for kind, a, t in cons if kind == "row"]
@@ -121,6 +148,15 @@ def _feasible(cons: list[Constraint], n: int) -> bool:
     inv = inv.reshape(-1)
     m = cols.shape[1]
     lo_m, hi_m = np.bincount(inv, lo, m), np.bincount(inv, hi, m)
+    if k <= 1:
+        # Most specs' letters are one row and bounds (the drone's all 244): no solver, and no
+        # import of scipy.optimize (about a second of a warm start).
+        return _one_row_feasible(cols[0] if k else np.zeros(0), rows[0][1] if k else 0.0,
+                                 lo_m, hi_m)
+    try:
+        from scipy.optimize import linprog  # type: ignore[import-untyped]  # heavy: on first use
+    except ImportError:
+        raise _NoSolver() from None
     res = linprog(np.zeros(m), A_ub=cols[:k] if k else None,
                   b_ub=np.array([r[1] for r in rows]) if k else None,
                   A_eq=np.ones((1, m)), b_eq=[1.0], bounds=np.column_stack([lo_m, hi_m]),

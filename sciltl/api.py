@@ -15,14 +15,17 @@ from sciltl.runtime.limits import MCTSSettings
 def solve_file(path: str, spec: str | None = None, horizon: int | None | str = 10,
                sets: dict[str, str] | None = None, model_path: str | None = None,
                precision: float = DEFAULT_PRECISION,
-               max_nodes: int = DEFAULT_MAX_NODES) -> SolveResult:
+               max_nodes: int = DEFAULT_MAX_NODES,
+               model_consts: dict[str, str] | None = None) -> SolveResult:
     """Compile ``path``'s spec (the first by default) and solve it (``horizon``: steps, or
-    None / ``"inf"`` for the infinite horizon)."""
+    None / ``"inf"`` for the infinite horizon); ``model_consts`` define a PRISM model's
+    constants, as ``--const`` does."""
     if isinstance(horizon, str):
         horizon = parse_horizon(horizon)
     elif horizon is not None and isinstance(horizon, float) and math.isinf(horizon):
         horizon = None
-    c = compile_file(path, spec=spec, sets=sets, model_path=model_path)
+    c = compile_file(path, spec=spec, sets=sets, model_path=model_path,
+                     model_consts=model_consts)
     return solve_spec(c, horizon, precision=precision, max_nodes=max_nodes)
 
 

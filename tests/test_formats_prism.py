@@ -49,6 +49,10 @@ def test_tiger_value_is_the_hand_computed_one(capsys):
                                                                                      abs=1e-12)
     # acc = 0.95: one listen already gives 0.95 > 0.9.
     assert _value(capsys, f, "--const", "acc=0.95", "--horizon", "1") == pytest.approx(1.0)
+    # The Python API takes the same constants.
+    from sciltl.api import solve_file
+    assert solve_file(f, horizon=2, model_consts={"acc": "0.85"}).value == pytest.approx(
+        0.745, abs=1e-12)
 
 
 def test_two_modules_value_is_the_hand_computed_one(capsys):

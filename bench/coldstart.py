@@ -8,7 +8,10 @@ Each cold run gets a fresh ``NUMBA_CACHE_DIR`` (so nothing of the checkout's own
 used); the warm runs reuse the folder the cold run filled. Besides wall time, the CPU seconds
 of the child process are reported (the machine is shared: wall time on a loaded machine says
 little), with the load average before each row. The floor of any start is importing numba
-and the package: measured as ``python -c 'import sciltl.runtime.mcts'`` warm.
+and the package: measured as ``python -c 'import sciltl.runtime.mcts'`` warm; and numba's own
+floor for a process that runs compiled code at all: calling one trivial ``@njit(cache=True)``
+function already in the cache (numba sets up its code generator and imports its lowering
+registries on the first call, whatever the function).
 """
 from __future__ import annotations
 
@@ -26,6 +29,7 @@ SYNTH = ["-m", "sciltl.cli", "synth", os.path.join(ROOT, "examples", "drone.scil
          "--runs", "1", "--sims", "100", "--quiet"]
 IMPORT = ["-c", "import sciltl.runtime.mcts"]
 WARMUP = ["-m", "sciltl.cli", "warmup", "--quiet"]
+TRIVIAL = "from numba import njit\n\n\n@njit(cache=True)\ndef f(x):\n    return x + 1\n\n\nf(1)\n"
 
 
 def timed(args: list[str], cache: str) -> tuple[float, float, str]:
@@ -60,6 +64,14 @@ def main() -> None:
         imp = [timed(IMPORT, os.path.join(d, "a")) for _ in range(args.repeat)]
         rows.append(("import sciltl.runtime.mcts (median)", statistics.median(w for w, _, _ in imp),
                      statistics.median(c for _, c, _ in imp), os.getloadavg()[0]))
+        floor = os.path.join(d, "trivial.py")
+        with open(floor, "w", encoding="utf-8") as f:
+            f.write(TRIVIAL)
+        timed([floor], os.path.join(d, "c"))                 # fills its cache
+        triv = [timed([floor], os.path.join(d, "c")) for _ in range(args.repeat)]
+        rows.append(("one trivial cached njit call (median)",
+                     statistics.median(w for w, _, _ in triv),
+                     statistics.median(c for _, c, _ in triv), os.getloadavg()[0]))
         load = os.getloadavg()[0]
         wall, cpu, _ = timed(WARMUP, os.path.join(d, "b"))
         rows.append(("sciltlc warmup, empty cache", wall, cpu, load))

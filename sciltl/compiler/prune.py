@@ -128,7 +128,8 @@ def _one_row_feasible(a: np.ndarray, t: float, lo: np.ndarray, hi: np.ndarray) -
 
 def _feasible(cons: list[Constraint], n: int) -> bool:
     """Whether some point of the belief simplex meets every constraint (False only when it is
-    proved infeasible: by ``_one_row_feasible`` for at most one row, else by HiGHS)."""
+    proved infeasible: by ``_one_row_feasible`` for at most one row or for one row that fails
+    alone, else by HiGHS)."""
     if not cons:
         return True
     rows = [(a, t) for kind, a, t in cons if kind == "row"]
@@ -153,6 +154,9 @@ def _feasible(cons: list[Constraint], n: int) -> bool:
         # import of scipy.optimize (about a second of a warm start).
         return _one_row_feasible(cols[0] if k else np.zeros(0), rows[0][1] if k else 0.0,
                                  lo_m, hi_m)
+    # One row that fails alone proves the whole program infeasible, still without a solver.
+    if not all(_one_row_feasible(cols[i], rows[i][1], lo_m, hi_m) for i in range(k)):
+        return False
     try:
         from scipy.optimize import linprog  # type: ignore[import-untyped]  # heavy: on first use
     except ImportError:

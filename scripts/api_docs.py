@@ -29,8 +29,10 @@ def modules() -> list[str]:
     return ["sciltl"] + [f"sciltl.{c}" for c in children]
 
 
-def build(out: Path) -> Path:
-    """Write the reference into ``out``; returns the path of its index page."""
+def build(out: Path, show_source: bool = True, only: list[str] | None = None) -> Path:
+    """Write the reference into ``out``; returns the path of its index page. ``show_source``
+    (the default) adds each function's source under its docstring, highlighted: over half the
+    build's time; ``only`` builds those modules rather than all of ``modules()``."""
     try:
         import pdoc
         import pdoc.render
@@ -38,13 +40,13 @@ def build(out: Path) -> Path:
         sys.exit("api_docs: pdoc is not installed: pip install 'sciltl[docs]'")
     # The docstrings use reStructuredText's ``code`` spans; pdoc renders them as code.
     pdoc.render.configure(docformat="restructuredtext", footer_text="sciltl API reference",
-                          show_source=True, search=True)
+                          show_source=show_source, search=True)
     out.mkdir(parents=True, exist_ok=True)
     with warnings.catch_warnings():
         # pdoc cannot resolve some annotations of third-party bases (pygls's server); they do
         # not concern sciltl's pages.
         warnings.filterwarnings("ignore", module="pdoc.doc_types")
-        pdoc.pdoc(*modules(), output_directory=out)
+        pdoc.pdoc(*(only or modules()), output_directory=out)
     return out / "index.html"
 
 

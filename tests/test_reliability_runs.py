@@ -185,8 +185,10 @@ def test_workers_exit_when_their_parent_is_killed():
         from sciltl.experiments.executors import iter_episodes
         from sciltl.runtime.limits import MCTSSettings
         m, lab, d = drone(4)
+        # 3 steps an episode: the first result comes after a few decisions (at horizon 100 it
+        # was a whole ~20 s episode), and the workers are then searching the next ones.
         gen = iter_episodes(m, lab, d, MCTSSettings(sims=2000, depth=20), range(1000),
-                            horizon=100, jobs=2)
+                            horizon=3, jobs=2)
         next(gen)
         print(" ".join(str(p.pid) for p in mp.active_children()), flush=True)
         import time; time.sleep(120)
@@ -250,9 +252,11 @@ def test_ctrl_c_on_a_dask_run_is_quiet(tmp_path):
     pytest.importorskip("distributed")
     pytest.importorskip("cryptography")
     out_dir = tmp_path / "run"
+    # Short episodes (5 steps), so the first is on disk soon after the cluster is up, and far
+    # more of them than can finish before the signal lands, however loaded the machine.
     p = subprocess.Popen([sys.executable, "-m", "sciltl.cli", "synth",
-                          str(EXAMPLES / "drone.sciltl"), "--runs", "200", "--sims", "200",
-                          "--scheduler", "local:2", "--out", str(out_dir)],
+                          str(EXAMPLES / "drone.sciltl"), "--runs", "1000000", "--sims", "200",
+                          "--horizon", "5", "--scheduler", "local:2", "--out", str(out_dir)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV,
                          start_new_session=True)
     # The cluster up and episodes running: the first one is on disk (at most 120 s).
@@ -264,7 +268,7 @@ def test_ctrl_c_on_a_dask_run_is_quiet(tmp_path):
     assert p.poll() is None, "the run ended before it could be interrupted"
     os.killpg(p.pid, signal.SIGINT)    # what a terminal's Ctrl-C does: the whole group
     try:
-        out, err = p.communicate(timeout=60)
+        out, err = p.communicate(timeout=120)     # 60 s was once too few under heavy load
     except subprocess.TimeoutExpired:
         os.killpg(p.pid, signal.SIGKILL)
         raise

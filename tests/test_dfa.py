@@ -134,9 +134,9 @@ def _agree(seed: int, n: int) -> None:
 @pytest.mark.mona
 @needs_mona
 def test_backends_agree_random() -> None:
-    # One MONA process per formula (~60 ms): 150 here, a few thousand with the 3000 of the slow
-    # run (--runslow).
-    _agree(seed=1, n=150)
+    # One MONA process per formula (~60 ms): 80 by default, 150 with --runslow (and the 3000
+    # of the slow test below).
+    _agree(seed=1, n=examples(80, 150))
 
 
 @pytest.mark.mona

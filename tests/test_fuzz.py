@@ -15,6 +15,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from sciltl.testing import fuzz
+from conftest import examples
 
 ROOT = Path(__file__).resolve().parents[1]
 FOLDERS = [ROOT / "examples", ROOT / "examples" / "models", ROOT / "tests" / "bad"]
@@ -49,8 +50,9 @@ def test_the_harness_reports_what_is_not_our_error(runner):
 
 
 def test_mutation_campaign():
-    """Mutated seeds and generated inputs, seeded: the same inputs every run (~40 s)."""
-    tally = fuzz.campaign(POOL, n=450, seed=20261217, budget_s=30.0)
+    """Mutated seeds and generated inputs, seeded: the same inputs every run (250 by default,
+    450 with --runslow)."""
+    tally = fuzz.campaign(POOL, n=examples(250, 450), seed=20261217, budget_s=30.0)
     print(tally.summary())
     assert tally.inputs >= 200, "the campaign ran too few inputs to mean anything"
     assert not tally.findings, _report(tally)

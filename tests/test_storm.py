@@ -14,6 +14,7 @@ from sciltl.errors import SciltlError
 from sciltl.compiler.frontend import compile_text
 from sciltl.compiler.labeling import lower
 from sciltl.verify import storm as sb
+from conftest import examples
 from sciltl.runtime.exact.solve import solve
 
 stormpy = pytest.importorskip("stormpy", reason="stormpy is not installed (pip install "
@@ -181,7 +182,8 @@ def random_cosafe(rng: np.random.Generator, props: list[str], depth: int) -> str
     return f"({random_cosafe(rng, props, depth - 1)}) {op} ({random_cosafe(rng, props, depth - 1)})"
 
 
-N_RANDOM = 200
+# 100 random MDPs against Storm by default, 200 with --runslow
+N_RANDOM = examples(100, 200)
 
 
 def test_random_mdps_match_storm():

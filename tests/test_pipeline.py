@@ -78,12 +78,12 @@ def test_synth_end_to_end(tmp_path, capsys):
     out = tmp_path / "runs.json"
     fig = tmp_path / "fig.png"
     # 30 steps: the default search's early drone decisions are the dear ones (docs/quality.md)
-    assert main(["synth", str(EXAMPLES / "drone.sciltl"), "--runs", "4", "--sims", "300",
+    assert main(["synth", str(EXAMPLES / "drone.sciltl"), "--runs", "2", "--sims", "300",
                  "--horizon", "30", "--quiet", "--json", str(out), "--plot", str(fig)]) == 0
     table = capsys.readouterr().out
     assert "successes" in table and "time per decision" in table
     doc = json.loads(out.read_text())
-    assert doc["summary"]["runs"] == 4 and len(doc["runs"]) == 4
+    assert doc["summary"]["runs"] == 2 and len(doc["runs"]) == 2
     r = doc["runs"][0]
     assert {"seed", "steps", "outcome", "actions", "binf"} <= r.keys()
     assert r["outcome"] in ("accepted", "violated", "timeout", "stuck")

@@ -135,12 +135,20 @@ def test_torn_and_duplicate_records_are_redone_once(tmp_path, reference, capsys)
 
 
 def test_sigint_partial_summary_exit_130_then_resume(tmp_path, reference, capsys):
-    out = tmp_path / "run"
-    proc = subprocess.Popen(_cmd("--out", str(out), "--jobs", "2"), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
-    _wait_lines(out / "episodes.jsonl", 2, proc)
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=30)
+    # The signal goes after the second episode is on disk; the other eight take about a
+    # second on two workers, so a test process starved that long (a loaded machine) signals a
+    # run that has already finished. Such a try says nothing either way: try again.
+    for attempt in range(3):
+        out = tmp_path / f"run{attempt}"
+        proc = subprocess.Popen(_cmd("--out", str(out), "--jobs", "2"), stdout=subprocess.PIPE,
+                                stderr=subprocess.PIPE, text=True)
+        _wait_lines(out / "episodes.jsonl", 2, proc)
+        proc.send_signal(signal.SIGINT)
+        stdout, stderr = proc.communicate(timeout=30)
+        summary = out / "summary.json"
+        finished = summary.exists() and json.loads(summary.read_text()).get("complete") is True
+        if not (proc.returncode == 0 and finished):
+            break
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
     assert "interrupted: partial summary of" in stdout and "successes" in stdout

@@ -114,15 +114,11 @@ def _one_row_feasible(a: np.ndarray, t: float, lo: np.ndarray, hi: np.ndarray) -
         return False
     if a.size == 0:
         return True
-    x = lo.copy()
-    left = max(1.0 - slo, 0.0)
-    for j in np.argsort(a, kind="stable"):
-        if left <= 0.0:
-            break
-        put = min(max(hi[j] - lo[j], 0.0), left)
-        x[j] += put
-        left -= put
-    least = float(a @ x)
+    order = np.argsort(a, kind="stable")
+    caps = np.maximum(hi - lo, 0.0)[order]
+    # what each variable takes of the mass left, smallest coefficients first
+    take = np.clip(max(1.0 - slo, 0.0) - (np.cumsum(caps) - caps), 0.0, caps)
+    least = float(a @ lo + a[order] @ take)
     return least <= t + _ONE_ROW_TOL * max(1.0, abs(t), float(np.abs(a).max()))
 
 
@@ -139,24 +135,24 @@ def _feasible(cons: list[Constraint], n: int) -> bool:
             lo[idx] = np.maximum(lo[idx], v)
         elif kind == "hi":
             hi[idx] = np.minimum(hi[idx], v)
+    k = len(rows)
+    if k <= 1:
+        # Most specs' letters are one row and bounds (the drone's all 244): no solver, and no
+        # import of scipy.optimize (about a second of a warm start).
+        return _one_row_feasible(rows[0][0] if k else np.zeros(0), rows[0][1] if k else 0.0,
+                                 lo, hi)
+    # One row that fails alone proves the whole program infeasible, still without a solver.
+    if not all(_one_row_feasible(a, t, lo, hi) for a, t in rows):
+        return False
     # The values A·b over the simplex are the convex hull of A's columns, and states whose column
     # and bounds are all equal enter only through their sum: merging them into one variable whose
     # bounds are the sums leaves the LP exactly as feasible. Predicates over a few variables of a
     # big model leave a handful of distinct columns.
-    k = len(rows)
     cols, inv = np.unique(np.vstack([np.array([r[0] for r in rows]).reshape(k, n), lo, hi]),
                           axis=1, return_inverse=True)
     inv = inv.reshape(-1)
     m = cols.shape[1]
     lo_m, hi_m = np.bincount(inv, lo, m), np.bincount(inv, hi, m)
-    if k <= 1:
-        # Most specs' letters are one row and bounds (the drone's all 244): no solver, and no
-        # import of scipy.optimize (about a second of a warm start).
-        return _one_row_feasible(cols[0] if k else np.zeros(0), rows[0][1] if k else 0.0,
-                                 lo_m, hi_m)
-    # One row that fails alone proves the whole program infeasible, still without a solver.
-    if not all(_one_row_feasible(cols[i], rows[i][1], lo_m, hi_m) for i in range(k)):
-        return False
     try:
         from scipy.optimize import linprog  # type: ignore[import-untyped]  # heavy: on first use
     except ImportError:

@@ -157,8 +157,7 @@ def _feasible(cons: list[Constraint], n: int) -> bool:
         from scipy.optimize import linprog  # type: ignore[import-untyped]  # heavy: on first use
     except ImportError:
         raise _NoSolver() from None
-    res = linprog(np.zeros(m), A_ub=cols[:k] if k else None,
-                  b_ub=np.array([r[1] for r in rows]) if k else None,
+    res = linprog(np.zeros(m), A_ub=cols[:k], b_ub=np.array([r[1] for r in rows]),
                   A_eq=np.ones((1, m)), b_eq=[1.0], bounds=np.column_stack([lo_m, hi_m]),
                   method="highs")
     # Only a proof of infeasibility (status 2) prunes; anything else keeps the letter.

@@ -24,7 +24,7 @@ from typing import Any, Callable, Iterable, Sequence
 import numpy as np
 
 from sciltl.core import display, drawing
-from sciltl.core.graph import steps_back
+from sciltl.core.graph import by_target, steps_back
 from sciltl.errors import SciltlError
 
 Letter = int | Iterable[str]
@@ -267,7 +267,7 @@ def coreachable(delta: np.ndarray, accepting: np.ndarray) -> np.ndarray:
     if not n or not delta.shape[1]:
         return live
     src = np.repeat(np.arange(n), delta.shape[1])
-    return steps_back(src, delta.ravel(), n, live) >= 0
+    return steps_back(by_target(src, delta.ravel(), n), live) >= 0
 
 
 def is_trap(delta: np.ndarray, accepting: np.ndarray, q: int) -> bool:

@@ -4,18 +4,24 @@ from __future__ import annotations
 import numpy as np
 
 
-def steps_back(src: np.ndarray, dst: np.ndarray, n: int, target: np.ndarray) -> np.ndarray:
-    """Per node of a graph of ``n`` nodes with edges ``src[k] -> dst[k]``, the fewest edges
-    from it to a node of ``target`` (bool (n,)); -1 where none leads there.
-
-    A backward BFS over the edges grouped by target: each level reads only the edges into the
-    nodes it reached last, in one gather (a pass over every edge per level cost F[<=10000]'s
-    chain ten thousand passes)."""
+def by_target(src: np.ndarray, dst: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The edges ``src[k] -> dst[k]`` of a graph of ``n`` nodes grouped by target: ``(pred,
+    ptr)``, the sources of the edges into node ``v`` being ``pred[ptr[v]:ptr[v + 1]]``. One
+    sort, which serves any number of ``steps_back`` searches over the same graph."""
     order = np.argsort(dst, kind="stable")
-    pred = np.asarray(src)[order]                 # edge sources, grouped by target
     ptr = np.zeros(n + 1, dtype=np.int64)
     np.cumsum(np.bincount(dst, minlength=n), out=ptr[1:])
-    d = np.full(n, -1, dtype=np.int64)
+    return np.asarray(src)[order], ptr
+
+
+def steps_back(grouped: tuple[np.ndarray, np.ndarray], target: np.ndarray) -> np.ndarray:
+    """Per node of the graph ``grouped`` (``by_target``'s), the fewest edges from it to a node
+    of ``target`` (bool (n,)); -1 where none leads there.
+
+    A backward BFS: each level reads only the edges into the nodes it reached last, in one
+    gather (a pass over every edge per level cost F[<=10000]'s chain ten thousand passes)."""
+    pred, ptr = grouped
+    d = np.full(len(ptr) - 1, -1, dtype=np.int64)
     frontier = np.flatnonzero(target)
     d[frontier] = 0
     k = 0

@@ -29,7 +29,7 @@ from typing import Callable
 import numpy as np
 
 from sciltl.core.dfa import DFA
-from sciltl.core.graph import steps_back
+from sciltl.core.graph import by_target, steps_back
 from sciltl.core.labels import Labeling
 from sciltl.core.model import Model
 from sciltl.runtime.belief import SparseBelief
@@ -248,15 +248,15 @@ REACH_MAX_ENTRIES = 1 << 22  # R·S of the potentials (32 MiB), at most: atoms p
 REACH_MAX_EDGES = 1 << 24    # transitions walked by all the atoms' searches together, at most
 
 
-def _steps_to(model: Model, target: np.ndarray) -> np.ndarray:
-    """Per state, the fewest transitions (any actions, any positive probability) to a state
-    of ``target`` (bool (S,)); -1 where none leads there."""
+def _transitions(model: Model) -> tuple[np.ndarray, np.ndarray]:
+    """The model's transitions of positive probability (any action) grouped by target state
+    (``graph.by_target``), for ``steps_back``: per state, the fewest transitions to a set."""
     S = model.n_states
     src = np.concatenate([np.repeat(np.arange(S), np.diff(model.T_indptr[a]))
                           for a in range(model.n_actions)])
     dst = np.concatenate([np.asarray(ix, np.int64) for ix in model.T_indices])
     keep = np.concatenate([np.asarray(pr) > 0 for pr in model.T_probs])
-    return steps_back(src[keep], dst[keep], S, target)
+    return by_target(src[keep], dst[keep], S)
 
 
 def reach_potentials(model: Model, cl: CompiledLabeling,
@@ -275,6 +275,7 @@ def reach_potentials(model: Model, cl: CompiledLabeling,
     members = _entries_by_atom(cl)
     owner = _entry_states(cl)
     searched = 0
+    grouped: tuple[np.ndarray, np.ndarray] | None = None    # built for the first search
     for i in range(cl.n_atoms):
         if i in skip or int(cl.atom_kind[i]) != 0 or int(cl.atom_op[i]) > 1 \
                 or not float(cl.atom_c[i]) > 0.0:
@@ -288,7 +289,9 @@ def reach_potentials(model: Model, cl: CompiledLabeling,
         searched += 1
         target = np.zeros(S, np.bool_)
         target[owner[members[i]]] = True
-        d = _steps_to(model, target)
+        if grouped is None:
+            grouped = _transitions(model)
+        d = steps_back(grouped, target)
         if not np.any(d > 0):
             continue            # nothing moves into the set: the plain value is all there is
         rows[i] = len(W)

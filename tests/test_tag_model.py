@@ -1,0 +1,74 @@
+"""bench/tag_model.py: the Tag model it writes, read back by the .POMDP reader, has Tag's sizes,
+stochastic rows, and the transitions its docstring states (checked by hand on a few states)."""
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _load_module():
+    spec = importlib.util.spec_from_file_location("bench_tag_model",
+                                                  ROOT / "bench" / "tag_model.py")
+    assert spec and spec.loader
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.fixture(scope="module")
+def tag(tmp_path_factory):
+    mod = _load_module()
+    return mod, mod.load_tag(tmp_path_factory.mktemp("tag"))
+
+
+def row(m, a: str, s: int) -> dict[int, float]:
+    """``{successor: probability}`` of state ``s`` under action ``a``, from the model's CSR."""
+    k = m.actions.index(a)
+    lo, hi = m.T_indptr[k][s], m.T_indptr[k][s + 1]
+    return dict(zip(m.T_indices[k][lo:hi].tolist(), m.T_probs[k][lo:hi].tolist()))
+
+
+def test_sizes_and_rows(tag):
+    mod, m = tag
+    assert (m.n_states, m.n_actions, m.n_obs) == (870, 5, 30)
+    assert m.actions == ("north", "south", "east", "west", "tag")
+    for k in range(m.n_actions):
+        sums = np.add.reduceat(m.T_probs[k], m.T_indptr[k][:-1])
+        assert np.diff(m.T_indptr[k]).min() >= 1
+        assert np.allclose(sums, 1.0, atol=1e-12)
+    assert np.allclose(m.O.sum(axis=2), 1.0, atol=1e-12)
+    assert np.count_nonzero(m.init) == 841 and m.init[841:].sum() == 0
+    assert abs(m.init.sum() - 1.0) < 1e-12
+
+
+def test_hand_checked_transitions(tag):
+    mod, m = tag
+    s = mod.state
+    # Robot at (0,0) = cell 0 goes east to cell 1; the opponent at (2,0) = cell 2, distance 2,
+    # has two moves away, to (3,0) = cell 3 and (2,1) = cell 12 (0.4 each), or stays (0.2).
+    assert row(m, "east", s(0, 2)) == pytest.approx({s(1, 3): 0.4, s(1, 12): 0.4, s(1, 2): 0.2})
+    # West at the wall: the robot at cell 0 stays; the opponent at (9,0) = cell 9 has one move
+    # away, north to (9,1) = cell 19 (0.8).
+    assert row(m, "west", s(0, 9)) == pytest.approx({s(0, 19): 0.8, s(0, 9): 0.2})
+    # Cornered: the robot at (1,0) = cell 1 goes west to cell 0; the opponent at (0,1) = cell 10
+    # has two moves on the map, to (1,1) and (0,0), both closer to (1,0), so it stays.
+    assert row(m, "west", s(1, 10)) == {s(0, 10): 1.0}
+    # The block's top: the opponent at (6,4) = cell 27 against the robot at (6,0) = cell 6 goes
+    # to (5,4) = 26 or (7,4) = 28; the robot goes north to (6,1) = cell 16.
+    assert row(m, "north", s(6, 27)) == pytest.approx({s(16, 26): 0.4, s(16, 28): 0.4,
+                                                       s(16, 27): 0.2})
+    # Tag in a shared cell succeeds; elsewhere the robot stays and the opponent moves.
+    assert row(m, "tag", s(5, 5)) == {s(5, 29): 1.0} == {846: 1.0}
+    assert row(m, "tag", s(0, 2)) == pytest.approx({s(0, 3): 0.4, s(0, 12): 0.4, s(0, 2): 0.2})
+    # Tagged is absorbing; observations: the robot's cell, or "here" with the opponent.
+    assert all(row(m, a, 846) == {846: 1.0} for a in m.actions)
+    z = m.observations.index
+    assert m.O[0, s(3, 7), z("c3")] == 1.0
+    assert m.O[4, s(3, 3), z("here")] == 1.0 and m.O[2, 846, z("here")] == 1.0

@@ -18,8 +18,10 @@ printed too. pomdp_py's POMCP (``bench/peer_pomcp.py``) is timed on the 4×4 mod
 run when pomdp_py is importable.
 
 ``--big`` adds the models users bring: the Cassandra files of the shared material that are
-there (``$SCILTL_MATERIAL/pomdp``: hallway, and hallway2, mit, tag when present; nothing is
-fetched) with a simple reach spec each, and the drone at N = 32. Per model: the compile time
+there (``$SCILTL_MATERIAL/pomdp``: hallway, and hallway2, mit when present; nothing is
+fetched), Tag (870 states) as ``bench/tag_model.py`` writes it into a temporary folder, each
+with a simple reach spec, and the drone at N = 32. Tag's file is read by the same reader as the
+others; its compile time counts the reading, not the writing. Per model: the compile time
 (parse, model, DFA, labeling), simulations per CPU second from the prior with the paper's
 search and with the default one, and the memory of the 2,000-simulation tree (the bytes its
 arrays hold, and of those the bytes in use).
@@ -60,6 +62,8 @@ sys.path[:0] = [str(ROOT), str(ROOT / "bench")]
 from sciltl.experiments.executors import run_experiment  # noqa: E402
 from sciltl.experiments.stats import format_summary  # noqa: E402
 from sciltl.runtime.limits import MCTSSettings  # noqa: E402
+
+import tag_model  # noqa: E402
 
 SPEC = ROOT / "examples" / "drone.sciltl"
 BASELINE_PACKAGE = "sciltl_baseline"
@@ -299,9 +303,10 @@ def throughput(N: int, sims: int = 2000, depth: int = 20, reps: int = 7,
 
 
 # A reach spec per Cassandra model: its goal states (the hallways mark them with their own
-# observation; tag's target is caught in its last state).
+# observation). Tag is ours (bench/tag_model.py): its states 841..869 are the tagged ones.
 CASSANDRA = {"hallway": "P(state >= 56) >= 0.9", "hallway2": "P(state >= 88) >= 0.9",
-             "mit": "P(state >= 200) >= 0.9", "tag": "P(state == 869) >= 0.9"}
+             "mit": "P(state >= 200) >= 0.9"}
+GENERATED = {"tag": (tag_model.write_tag, "P(state >= 841) >= 0.9")}
 # The drone at N = 32 (1,048,576 states) is refused by the model's table limit (its dense
 # observation table, A x S x Z = 26M entries); N = 20 is the largest the limits take.
 DRONE_BIG = (32, 20)
@@ -313,22 +318,27 @@ def big_cases() -> dict:
 
     from sciltl.compiler.frontend import compile_text
 
-    cases: dict = {}
-    material = os.environ.get("SCILTL_MATERIAL")
-    folder = Path(material) / "pomdp" if material else None
-    for name, goal in CASSANDRA.items():
-        path = next((p for p in sorted(folder.glob("*.POMDP"))
-                     if p.stem.split(".")[0].lower() == name), None) if folder else None
-        if path is None:
-            continue
+    def compile_case(name: str, path: Path, goal: str) -> None:
         t0 = time.perf_counter()
         c = compile_text(f'model "{path}";\npred goal := {goal};\nspec reach := F goal;\n',
                          file=str(ROOT / "bench" / f"{name}.sciltl"))
         m = c.program.model
         cl = NOW.compile_labeling(NOW.lower(c.abstraction), m.n_states)
         cases[name] = (m, cl, c.dfa, time.perf_counter() - t0)
+
+    cases: dict = {}
+    material = os.environ.get("SCILTL_MATERIAL")
+    folder = Path(material) / "pomdp" if material else None
+    for name, goal in CASSANDRA.items():
+        path = next((p for p in sorted(folder.glob("*.POMDP"))
+                     if p.stem.split(".")[0].lower() == name), None) if folder else None
+        if path is not None:
+            compile_case(name, path, goal)
     if folder is None:
-        print("  (SCILTL_MATERIAL is not set: no Cassandra models)")
+        print("  (SCILTL_MATERIAL is not set: no Cassandra models from the material)")
+    with tempfile.TemporaryDirectory(prefix="sciltl-bench-") as tmp:
+        for name, (write, goal) in GENERATED.items():
+            compile_case(name, write(Path(tmp) / f"{name}.POMDP"), goal)
     from sciltl.errors import SciltlError
 
     for N in DRONE_BIG:

@@ -19,8 +19,9 @@ run when pomdp_py is importable.
 
 ``--big`` adds the models users bring: the Cassandra files of the shared material that are
 there (``$SCILTL_MATERIAL/pomdp``: hallway, and hallway2, mit when present; nothing is
-fetched), Tag (870 states) as ``bench/tag_model.py`` writes it into a temporary folder, each
-with a simple reach spec, and the drone at N = 32. Tag's file is read by the same reader as the
+fetched), Tag (870 states) as ``bench/tag_model.py`` writes it into a temporary folder (twice:
+its states numbered robot-major, and opponent-major as ``tag o-major``), each with a simple
+reach spec, and the drone at N = 32. Tag's file is read by the same reader as the
 others; its compile time counts the reading, not the writing. Per model: the compile time
 (parse, model, DFA, labeling), simulations per CPU second from the prior with the paper's
 search and with the default one, and the memory of the 2,000-simulation tree (the bytes its
@@ -303,10 +304,12 @@ def throughput(N: int, sims: int = 2000, depth: int = 20, reps: int = 7,
 
 
 # A reach spec per Cassandra model: its goal states (the hallways mark them with their own
-# observation). Tag is ours (bench/tag_model.py): its states 841..869 are the tagged ones.
+# observation). Tag is ours (bench/tag_model.py), in both its numberings: the same model and
+# spec, the robot's cell major (a belief that knows it spans 30 consecutive states) or the
+# opponent's (it spans ~800): the lookahead's cost follows that span, not the support.
 CASSANDRA = {"hallway": "P(state >= 56) >= 0.9", "hallway2": "P(state >= 88) >= 0.9",
              "mit": "P(state >= 200) >= 0.9"}
-GENERATED = {"tag": (tag_model.write_tag, "P(state >= 841) >= 0.9")}
+GENERATED = {"tag": "robot", "tag o-major": "opponent"}
 # The drone at N = 32 (1,048,576 states) is refused by the model's table limit (its dense
 # observation table, A x S x Z = 26M entries); N = 20 is the largest the limits take.
 DRONE_BIG = (32, 20)
@@ -337,8 +340,9 @@ def big_cases() -> dict:
     if folder is None:
         print("  (SCILTL_MATERIAL is not set: no Cassandra models from the material)")
     with tempfile.TemporaryDirectory(prefix="sciltl-bench-") as tmp:
-        for name, (write, goal) in GENERATED.items():
-            compile_case(name, write(Path(tmp) / f"{name}.POMDP"), goal)
+        for name, order in GENERATED.items():
+            path = tag_model.write_tag(Path(tmp) / f"tag-{order}.POMDP", order)
+            compile_case(name, path, tag_model.GOAL[order] + " >= 0.9")
     from sciltl.errors import SciltlError
 
     for N in DRONE_BIG:

@@ -2,8 +2,8 @@
 text, written by this project from the paper's description (no file of anyone else's is read or
 copied), for the big-model benchmark (``bench/bench_mcts.py --big``).
 
-    python bench/tag_model.py OUT.POMDP      # write the file
-    load_tag()                               # the model, through sciltl's own .POMDP reader
+    python bench/tag_model.py OUT.POMDP [--opponent-major]    # write the file
+    load_tag(folder)        # the model, written there and read by sciltl's own .POMDP reader
 
 The rules implemented here (where the paper leaves a choice, the choice is ours):
 
@@ -11,10 +11,14 @@ The rules implemented here (where the paper leaves a choice, the choice is ours)
   a block 3 wide and 3 high on top of columns x = 5..7 (rows y = 2, 3, 4). Cells are numbered
   row by row from the bottom, left to right: (x, 0) is cell x, (x, 1) is 10 + x, and the block's
   (5..7, 2) are 20..22, (5..7, 3) 23..25, (5..7, 4) 26..28. North is y + 1, east is x + 1.
-* **States.** 870 = 30 opponent positions x 29 robot cells: state ``o * 29 + r`` has the robot
-  in cell ``r`` and the opponent in cell ``o`` (0..28), or tagged (``o = 29``). The header gives
-  a count, so states are the integers 0..869 and the tagged states are 841..869 (``P(state >=
-  841)`` is the probability that the opponent has been tagged).
+* **States.** 870 = 29 robot cells x 30 opponent positions (29 cells, or tagged). The header
+  gives a count, so states are the integers 0..869: state ``r * 30 + o`` has the robot in cell
+  ``r`` and the opponent in cell ``o`` (0..28), or tagged (``o = 29``); the tagged states are
+  29, 59, .., 869, and ``P(state % 30 == 29)`` is the probability that the opponent has been
+  tagged (``GOAL``). ``order="opponent"`` numbers the same model the other way round, ``o * 29
+  + r`` (the tagged states are 841..869: ``P(state >= 841)``); the benchmark times both, since
+  a belief that knows the robot's cell spans 30 consecutive indices in the first numbering and
+  ~800 in the second (docs/performance.md, "Big models").
 * **Actions.** ``north``, ``south``, ``east``, ``west`` move the robot one cell,
   deterministically; a move into a wall (off the map) leaves it where it is. ``tag`` leaves the
   robot where it is.
@@ -49,7 +53,6 @@ CELLS: tuple[tuple[int, int], ...] = (
 N_CELLS = len(CELLS)                      # 29
 TAGGED = N_CELLS                          # the opponent's "position" once tagged
 N_STATES = (N_CELLS + 1) * N_CELLS        # 870
-FIRST_TAGGED = TAGGED * N_CELLS           # 841: states 841..869 are the tagged ones
 ACTIONS = ("north", "south", "east", "west", "tag")
 MOVES = {"north": (0, 1), "south": (0, -1), "east": (1, 0), "west": (-1, 0)}
 OBSERVATIONS = tuple(f"c{c}" for c in range(N_CELLS)) + ("here",)
@@ -57,10 +60,23 @@ STAY = 0.2
 CELL_OF = {xy: c for c, xy in enumerate(CELLS)}
 
 
-def state(robot: int, opponent: int) -> int:
+def state(robot: int, opponent: int, order: str = "robot") -> int:
     """The state with the robot in cell ``robot`` and the opponent in ``opponent`` (a cell, or
-    ``TAGGED``)."""
-    return opponent * N_CELLS + robot
+    ``TAGGED``): ``robot * 30 + opponent`` (``order="robot"``, the default) or ``opponent * 29 +
+    robot`` (``order="opponent"``)."""
+    if order == "robot":
+        return robot * (N_CELLS + 1) + opponent
+    if order == "opponent":
+        return opponent * N_CELLS + robot
+    raise ValueError(f"order must be 'robot' or 'opponent', not {order!r}")
+
+
+def cells(s: int, order: str = "robot") -> tuple[int, int]:
+    """``(robot, opponent)`` of state ``s``: the inverse of ``state``."""
+    if order == "robot":
+        return divmod(s, N_CELLS + 1)
+    opponent, robot = divmod(s, N_CELLS)
+    return robot, opponent
 
 
 def step(cell: int, action: str) -> int:
@@ -89,59 +105,72 @@ def opponent_moves(opponent: int, robot: int) -> dict[int, float]:
     return out
 
 
-def successors(s: int, action: str) -> dict[int, float]:
+def tagged_states(order: str = "robot") -> list[int]:
+    """The 29 states in which the opponent is tagged."""
+    return sorted(state(r, TAGGED, order) for r in range(N_CELLS))
+
+
+# The reach spec's atom per numbering: the opponent is tagged.
+GOAL = {"robot": f"P(state % {N_CELLS + 1} == {TAGGED})",
+        "opponent": f"P(state >= {TAGGED * N_CELLS})"}
+
+
+def successors(s: int, action: str, order: str = "robot") -> dict[int, float]:
     """``{successor state: probability}`` of state ``s`` under ``action``."""
-    opponent, robot = divmod(s, N_CELLS)
+    robot, opponent = cells(s, order)
     if opponent == TAGGED:
         return {s: 1.0}
     if action == "tag" and opponent == robot:
-        return {state(robot, TAGGED): 1.0}
+        return {state(robot, TAGGED, order): 1.0}
     r2 = step(robot, action)
-    return {state(r2, o2): p for o2, p in opponent_moves(opponent, robot).items()}
+    return {state(r2, o2, order): p for o2, p in opponent_moves(opponent, robot).items()}
 
 
-def observation(s: int) -> str:
+def observation(s: int, order: str = "robot") -> str:
     """What the robot sees on arriving in state ``s``."""
-    opponent, robot = divmod(s, N_CELLS)
+    robot, opponent = cells(s, order)
     return "here" if opponent in (robot, TAGGED) else f"c{robot}"
 
 
-def tag_text() -> str:
+def tag_text(order: str = "robot") -> str:
     """The model as the text of a Cassandra ``.POMDP`` file."""
+    tagged = tagged_states(order)
+    numbering = ("r*30 + o" if order == "robot" else "o*29 + r")
     lines = ["# Tag (Pineau, Gordon & Thrun 2003), generated by sciltl's bench/tag_model.py:",
-             "# state o*29 + r: robot in cell r, opponent in cell o (0..28) or tagged (o = 29).",
+             f"# state {numbering}: robot in cell r, opponent in cell o (0..28) or tagged "
+             "(o = 29).",
              "discount: 0.95", "values: reward", f"states: {N_STATES}",
              "actions: " + " ".join(ACTIONS), "observations: " + " ".join(OBSERVATIONS),
-             "start exclude: " + " ".join(str(s) for s in range(FIRST_TAGGED, N_STATES)), ""]
+             "start exclude: " + " ".join(map(str, tagged)), ""]
     for a in ACTIONS:
         for s in range(N_STATES):
-            for t, p in sorted(successors(s, a).items()):
+            for t, p in sorted(successors(s, a, order).items()):
                 lines.append(f"T: {a} : {s} : {t} {p!r}")
     lines.append("")
-    lines += [f"O: * : {s} : {observation(s)} 1.0" for s in range(N_STATES)]
+    lines += [f"O: * : {s} : {observation(s, order)} 1.0" for s in range(N_STATES)]
     lines += ["", "R: * : * : * : * -1", "R: tag : * : * : * -10"]
-    lines += [f"R: tag : {state(r, r)} : * : * 10" for r in range(N_CELLS)]
-    lines += [f"R: * : {s} : * : * 0" for s in range(FIRST_TAGGED, N_STATES)]
+    lines += [f"R: tag : {state(r, r, order)} : * : * 10" for r in range(N_CELLS)]
+    lines += [f"R: * : {s} : * : * 0" for s in tagged]
     return "\n".join(lines) + "\n"
 
 
-def write_tag(path: str | Path) -> Path:
+def write_tag(path: str | Path, order: str = "robot") -> Path:
     """Write the ``.POMDP`` file to ``path`` (a folder: ``tag.POMDP`` in it)."""
     path = Path(path)
     if path.is_dir():
         path = path / "tag.POMDP"
-    path.write_text(tag_text())
+    path.write_text(tag_text(order))
     return path
 
 
-def load_tag(folder: str | Path):
+def load_tag(folder: str | Path, order: str = "robot"):
     """The model, written into ``folder`` and read back by ``sciltl.formats.cassandra``."""
     from sciltl.formats.cassandra import load_cassandra
 
-    return load_cassandra(write_tag(folder))
+    return load_cassandra(write_tag(folder, order))
 
 
 if __name__ == "__main__":
-    if len(sys.argv) != 2:
-        raise SystemExit("usage: python bench/tag_model.py OUT.POMDP")
-    print(write_tag(sys.argv[1]))
+    if len(sys.argv) not in (2, 3) or sys.argv[2:] not in ([], ["--opponent-major"]):
+        raise SystemExit("usage: python bench/tag_model.py OUT.POMDP [--opponent-major]")
+    print(write_tag(sys.argv[1], "opponent" if sys.argv[2:] else "robot"))

@@ -44,7 +44,9 @@ def test_sizes_and_rows(tag):
         assert np.diff(m.T_indptr[k]).min() >= 1
         assert np.allclose(sums, 1.0, atol=1e-12)
     assert np.allclose(m.O.sum(axis=2), 1.0, atol=1e-12)
-    assert np.count_nonzero(m.init) == 841 and m.init[841:].sum() == 0
+    tagged = mod.tagged_states()
+    assert tagged == list(range(29, 870, 30))
+    assert np.count_nonzero(m.init) == 841 and m.init[tagged].sum() == 0
     assert abs(m.init.sum() - 1.0) < 1e-12
 
 
@@ -65,10 +67,22 @@ def test_hand_checked_transitions(tag):
     assert row(m, "north", s(6, 27)) == pytest.approx({s(16, 26): 0.4, s(16, 28): 0.4,
                                                        s(16, 27): 0.2})
     # Tag in a shared cell succeeds; elsewhere the robot stays and the opponent moves.
-    assert row(m, "tag", s(5, 5)) == {s(5, 29): 1.0} == {846: 1.0}
+    assert row(m, "tag", s(5, 5)) == {s(5, 29): 1.0} == {179: 1.0}
     assert row(m, "tag", s(0, 2)) == pytest.approx({s(0, 3): 0.4, s(0, 12): 0.4, s(0, 2): 0.2})
     # Tagged is absorbing; observations: the robot's cell, or "here" with the opponent.
-    assert all(row(m, a, 846) == {846: 1.0} for a in m.actions)
+    assert all(row(m, a, 179) == {179: 1.0} for a in m.actions)
     z = m.observations.index
     assert m.O[0, s(3, 7), z("c3")] == 1.0
-    assert m.O[4, s(3, 3), z("here")] == 1.0 and m.O[2, 846, z("here")] == 1.0
+    assert m.O[4, s(3, 3), z("here")] == 1.0 and m.O[2, 179, z("here")] == 1.0
+
+
+def test_opponent_major_is_the_same_model_renumbered(tag):
+    mod = tag[0]
+    new = {mod.state(r, o): mod.state(r, o, "opponent") for r in range(29) for o in range(30)}
+    assert sorted(new.values()) == list(range(870))
+    assert mod.tagged_states("opponent") == list(range(841, 870))
+    for s, s2 in new.items():
+        assert mod.observation(s2, "opponent") == mod.observation(s)
+        for a in mod.ACTIONS:
+            assert mod.successors(s2, a, "opponent") == {
+                new[t]: p for t, p in mod.successors(s, a).items()}

@@ -15,7 +15,10 @@ sudo=""
 if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
 if command -v apt-get >/dev/null 2>&1; then
   $sudo apt-get update -qq
-  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq mona graphviz python3-venv chromium >/dev/null
+  # gcc and the Python headers: the package build compiles the search kernels ahead of time
+  # (numba's pycc builds a C extension; hatch_build.py)
+  DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq mona graphviz python3-venv \
+    python3-dev gcc chromium >/dev/null
 else
   echo "setup: no apt-get here; install mona and graphviz yourself" >&2
 fi
@@ -29,9 +32,12 @@ python3 -m venv .venv
 .venv/bin/python -m pip install -q 'stormpy>=1.9' \
   || echo "setup: stormpy could not be installed; the Storm agreement tests will be skipped" >&2
 echo "setup: installed sciltl $(.venv/bin/sciltlc --version)"
-# Compile the search kernels into numba's cache now (about a minute, once), not silently
-# inside the first synth or run.
+# The install compiled the search kernels ahead of time (about a minute and a half, once);
+# warmup checks that (and builds them if the install could not). The tests also hold them to
+# numba's JIT build of the same source: compile that into numba's cache now too, not inside
+# the test run.
 .venv/bin/sciltlc warmup
+.venv/bin/sciltlc warmup --jit
 
 if [ "$run_job" = 1 ]; then
   # The paper's case study (Section V) on a small default: 20 runs instead of 100.

@@ -47,16 +47,21 @@ def test_unwritable_user_cache_falls_back_to_the_temporary_directory(tmp_path, m
     assert os.path.isdir(got)
 
 
+# numba's cache is about the JIT kernels: the probes run them (SCILTL_KERNELS=jit), whether
+# or not the package has its ahead-of-time module (tests/test_aot.py).
+_JIT = dict(os.environ, SCILTL_KERNELS="jit")
 _PROBE = [sys.executable, "-c", "from sciltl.runtime.mcts.cache import kernels_cached as k, "
           "ALL_KERNELS as a; print(k(a))"]
 
 
 def test_cached_after_warming_and_not_in_an_empty_folder(tmp_path):
-    """In this process's cache the kernels are there once warmed (numba wrote their
+    """In this checkout's cache the JIT kernels are there once warmed (numba wrote their
     index files); a process pointed at an empty folder finds none."""
-    cache.warm_kernels()
-    assert cache.kernels_cached(cache.ALL_KERNELS)
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "empty"))
+    warm = [sys.executable, "-c", "from sciltl.runtime.mcts import cache; cache.warm_kernels(); "
+            "print(cache.kernels_cached(cache.ALL_KERNELS))"]
+    out = subprocess.run(warm, env=_JIT, capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "True"
+    env = dict(_JIT, NUMBA_CACHE_DIR=str(tmp_path / "empty"))
     out = subprocess.run(_PROBE, env=env, capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "False"
 
@@ -65,14 +70,14 @@ def test_cached_after_warming_and_not_in_an_empty_folder(tmp_path):
 def test_warmup_fills_a_fresh_cache_folder(tmp_path):
     """After ``sciltlc warmup`` with an empty NUMBA_CACHE_DIR, another process finds the
     kernels there and a second warmup compiles nothing (a minute of compiling: --runslow)."""
-    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "nc"))
-    out = subprocess.run([sys.executable, "-m", "sciltl.cli", "warmup"], env=env,
+    env = dict(_JIT, NUMBA_CACHE_DIR=str(tmp_path / "nc"))
+    out = subprocess.run([sys.executable, "-m", "sciltl.cli", "warmup", "--jit"], env=env,
                          capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
     assert "compiling the search kernels, once" in out.stderr
     after = subprocess.run(_PROBE, env=env, capture_output=True, text=True, check=True)
     assert after.stdout.strip() == "True"
-    again = subprocess.run([sys.executable, "-m", "sciltl.cli", "warmup"], env=env,
+    again = subprocess.run([sys.executable, "-m", "sciltl.cli", "warmup", "--jit"], env=env,
                            capture_output=True, text=True)
     assert again.returncode == 0 and "compiling" not in again.stderr
     assert "already cached" in again.stderr

@@ -21,7 +21,12 @@ from sciltl.core.labels import DEFAULT_EPS, holds
 from sciltl.core.model import Model
 from sciltl.runtime.belief import SparseBelief, allowed_actions, initial_belief, predict, update
 from sciltl.runtime.labeling_eval import OP_CODES, atom_values, compile_labeling, letter
-from sciltl.runtime.mcts import compiled_letter, compiled_update, engine, kernels
+from sciltl.runtime.mcts import compiled_letter, compiled_update, engine
+from sciltl.runtime.mcts.aot_build import jit_kernels
+
+# The single kernels called here are numba's (with the ahead-of-time module in use, the
+# package's kernels module holds them as plain Python: tests/test_aot.py holds the two equal).
+kernels = jit_kernels()
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 

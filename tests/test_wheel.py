@@ -19,16 +19,23 @@ from sciltl.schemas import KINDS
 from conftest import EXAMPLES, ROOT
 
 
-def _build(out: Path) -> Path:
+# The wheels built here leave out the ahead-of-time kernels (a minute and a half of compiling
+# each; hatch_build.py): the install of the checkout itself built them, and tests/test_aot.py
+# holds them to the JIT.
+_NO_AOT = dict(os.environ, SCILTL_NO_AOT="1")
+
+
+def _build(out: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
     wheel = pytest.importorskip("hatchling.builders.wheel",
                                 reason="hatchling (the build backend; the test extra) is missing")
+    monkeypatch.setenv("SCILTL_NO_AOT", "1")
     built = list(wheel.WheelBuilder(str(ROOT)).build(directory=str(out), versions=["standard"]))
     assert len(built) == 1 and built[0].endswith(".whl")
     return Path(built[0])
 
 
-def test_the_wheel_holds_the_grammar_schemas_and_entry_point(tmp_path) -> None:
-    whl = _build(tmp_path)
+def test_the_wheel_holds_the_grammar_schemas_and_entry_point(tmp_path, monkeypatch) -> None:
+    whl = _build(tmp_path, monkeypatch)
     with zipfile.ZipFile(whl) as z:
         names = set(z.namelist())
         grammar = z.read("sciltl/grammar/sciltl.lark").decode()
@@ -50,7 +57,7 @@ def test_the_installed_wheel_runs_without_the_checkout(tmp_path) -> None:
     wheels = tmp_path / "wheels"
     subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
                     "--no-build-isolation", "--no-index", str(ROOT), "-w", str(wheels)],
-                   check=True, cwd=tmp_path)
+                   check=True, cwd=tmp_path, env=_NO_AOT)
     (whl,) = wheels.glob("sciltl-*.whl")
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)

@@ -1,5 +1,9 @@
 """Where numba keeps the compiled search kernels, whether they are there, and warming them.
 
+(All of it is about numba's JIT, which runs when the package has no ahead-of-time module built
+from its kernels: ``aot.py``. With one, ``kernels_cached`` is true and ``warm_kernels`` only
+runs a small search through it.)
+
 Numba's ``cache=True`` writes next to the module (``mcts/__pycache__``), else to the user-wide
 cache directory, and when neither can be written, decorating a kernel fails with "no locator
 available" (a read-only install in a container whose home is read-only too: a robot's
@@ -86,6 +90,10 @@ def configure_cache() -> str:
 def kernels_cached(names: tuple[str, ...] = SEARCH_KERNELS) -> bool:
     """Whether the kernels ``names`` are in numba's cache, fresh for this source and this
     CPU (read from their index files; nothing is compiled or loaded)."""
+    from sciltl.runtime.mcts import aot
+
+    if aot.chosen()[0] is not None:     # compiled ahead of time: nothing to compile or load
+        return True
     from numba.core.registry import cpu_target
 
     from sciltl.runtime.mcts import kernels
@@ -140,6 +148,7 @@ def warm_kernels() -> float:
     # What Python calls besides the search: the built-in prior and rollouts on their own (the
     # node-initialisation hook's view), and the compiled belief update and letter.
     eng.lookahead(b, 0)
+    eng.lookahead(b, 0, steps=2)
     eng.rollout_mean(b, 0, 0, 3, n=4)
     compiled_update(model, b, 0, 0)
     compiled_letter(compile_labeling(lab, S), b)

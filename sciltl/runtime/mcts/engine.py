@@ -36,11 +36,35 @@ from sciltl.runtime.belief import SparseBelief
 from sciltl.runtime.labeling_eval import (
     P_ATOM, P_CONST, P_NOT, P_OR, CompiledLabeling, compile_labeling)
 from sciltl.runtime.limits import EVERY_STEP, LOOKAHEAD_POSTERIORS, MAX_TREE_NODES
+from sciltl.runtime.mcts import aot
+from sciltl.runtime.mcts import kernels as _kernels
 from sciltl.runtime.mcts.kernels import (
     ST_ACCEPT, ST_RUNNING, ST_STUCK, ST_TRAP, DFAArrays, HeurArrays, LabelArrays, ModelArrays,
-    Scratch, Tree, _allowed, _bupdate, _letter, _lookahead, _lookahead2, _new_root, _reroot,
-    _rollouts, _search)
+    Scratch, Tree)
 from sciltl.runtime.product import dfa_distance
+
+_BUNDLES = {"ModelArrays": ModelArrays, "LabelArrays": LabelArrays, "DFAArrays": DFAArrays,
+            "HeurArrays": HeurArrays, "Scratch": Scratch, "Tree": Tree}
+
+
+def _entry(name: str) -> Callable:
+    """The entry kernel ``name``: the ahead-of-time module's, its arguments checked, when the
+    package runs it (``aot.chosen()``), else numba's JIT function."""
+    module = aot.chosen()[0]
+    if module is None:
+        return getattr(_kernels, name)
+    return aot.checked(name, getattr(module, name), _BUNDLES)
+
+
+_allowed = _entry("_allowed")
+_bupdate = _entry("_bupdate")
+_letter = _entry("_letter")
+_lookahead = _entry("_lookahead")
+_lookahead2 = _entry("_lookahead2")
+_new_root = _entry("_new_root")
+_reroot = _entry("_reroot")
+_rollouts = _entry("_rollouts")
+_search = _entry("_search")
 
 __all__ = ["INITS", "ROLLOUTS", "ST_ACCEPT", "ST_RUNNING", "ST_STUCK", "ST_TRAP", "InitHook",
            "MCTSEngine", "compiled_letter", "compiled_update", "dfa_arrays", "heur_arrays",

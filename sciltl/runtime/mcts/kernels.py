@@ -27,6 +27,13 @@ variable) rather than a literal, the bool variable rather than ``True``, and wid
 to int64 first: each kernel compiles once (a cold compile spent a fifth of its time on the
 duplicates, docs/performance.md).
 
+The same file is compiled ahead of time into ``_kernels_aot`` (``aot.py``, ``aot_build.py``),
+and numba's ahead-of-time compiler types each entry kernel after the others in one process,
+where a variable that takes an int32 in one place and an int64 in another, or a literal and
+then an array element, fails to type or to lower (the JIT, compiling one kernel at a time,
+let them through). So such variables are widened at their first assignment
+(``np.int64(node_blen[u])``, ``np.int64(ST_STUCK)``) and a loop index is not reused as a float.
+
 Every random draw comes from a xoshiro256** generator whose state is a ``uint64[4]`` array
 owned by the engine, so the same seed gives the same tree, bit for bit, independent of any
 global state.
@@ -34,10 +41,21 @@ global state.
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+import sys
+from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
+
+_aot: Any = sys.modules.get("sciltl.runtime.mcts.aot")
+if __name__ == "sciltl.runtime.mcts.kernels" and _aot is not None and \
+        _aot.chosen()[0] is not None:
+    # The package found the ahead-of-time module built from this file (aot.py) and runs it:
+    # the functions below stay plain Python, numba is not imported.
+    def njit(*args: Any, **kwargs: Any) -> Any:
+        """A stand-in for numba's decorator: leaves the function as it is."""
+        return lambda f: f
+else:
+    from numba import njit
 
 ST_RUNNING, ST_ACCEPT, ST_TRAP, ST_STUCK = 0, 1, 2, 3
 
@@ -736,15 +754,15 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
                     # on one operand counts for nothing until every other has some
                     # (`found_a & found_b`: looking for A was worth nothing before B)
                     x = 0.0
-                    for t in range(sp - arg, sp):
-                        x += fs[t]
+                    for j in range(sp - arg, sp):
+                        x += fs[j]
                     sp -= arg
                     fs[sp] = x / arg
                     sp += 1
                 else:
                     x = fs[sp - arg]
-                    for t in range(sp - arg + 1, sp):
-                        x = max(x, fs[t])
+                    for j in range(sp - arg + 1, sp):
+                        x = max(x, fs[j])
                     sp -= arg
                     fs[sp] = x
                     sp += 1
@@ -1159,7 +1177,7 @@ def _search(n_sims, dmax, c, policy, geps, lsteps, init, n_init, model, lab, dfa
         return 0
     # Cumulative root belief, for s ~ B(root) by bisection.
     off = node_boff[0]
-    nr = node_blen[0]
+    nr = np.int64(node_blen[0])
     tot = 0.0
     for k in range(nr):
         tot += pool_p[off + k]
@@ -1218,7 +1236,7 @@ def _search(n_sims, dmax, c, policy, geps, lsteps, init, n_init, model, lab, dfa
                 child = node_sib[child]
             depth += 1
             if child >= 0:
-                stc = node_status[child]
+                stc = np.int64(node_status[child])
                 if stc != ST_RUNNING:
                     node_N[child] += 1
                     if stc == ST_ACCEPT:
@@ -1255,7 +1273,7 @@ def _search(n_sims, dmax, c, policy, geps, lsteps, init, n_init, model, lab, dfa
             stc = _status(q, n, accepting, trap)
             if stc == ST_RUNNING and has_avail:
                 if _allowed(pool_idx, boff, n, avail, has_avail, ok) == 0:
-                    stc = ST_STUCK
+                    stc = np.int64(ST_STUCK)
                 for b in range(A):
                     act_ok[child * A + b] = ok[b]
             node_status[child] = stc
@@ -1325,13 +1343,13 @@ def _reroot(new_root, A, tree, out, queue):
         obs2[nu] = node_obs[u]
         if nu == 0:
             sib2[nu] = -1
-        n = node_blen[u]
+        n = np.int64(node_blen[u])
         o0 = node_boff[u]
         boff2[nu] = used
         blen2[nu] = n
-        for k in range(n):
-            pidx2[used + k] = pool_idx[o0 + k]
-            pp2[used + k] = pool_p[o0 + k]
+        for j in range(n):
+            pidx2[used + j] = pool_idx[o0 + j]
+            pp2[used + j] = pool_p[o0 + j]
         used += n
         for b in range(A):
             k = u * A + b

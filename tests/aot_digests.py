@@ -18,7 +18,28 @@ sys.path.insert(0, str(ROOT))
 
 CASES = [("drone", "uniform", "none"), ("drone", "greedy", "none"),
          ("drone", "lookahead", "lookahead"), ("drone", "lookahead", "lookahead2"),
-         ("rover", "lookahead", "lookahead2"), ("clinic", "lookahead", "lookahead2")]
+         ("rover", "lookahead", "lookahead2"), ("clinic", "lookahead", "lookahead2"),
+         ("tag", "lookahead", "lookahead2")]
+
+
+def _tag():
+    """bench/tag_model.py's Tag numbered opponent-major: its beliefs span wide index ranges
+    (the lookahead's wide read-back)."""
+    import importlib.util
+    import tempfile
+
+    from sciltl.compiler.frontend import compile_text
+
+    spec = importlib.util.spec_from_file_location("bench_tag_model",
+                                                  ROOT / "bench" / "tag_model.py")
+    assert spec is not None and spec.loader is not None
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    with tempfile.TemporaryDirectory() as d:
+        path = mod.write_tag(Path(d) / "tag.POMDP", "opponent")
+        return compile_text(f'model "{path}";\npred goal := {mod.GOAL["opponent"]} >= 0.9;\n'
+                            f'spec reach := F goal;\n', file=str(Path(d) / "tag.sciltl"))
 
 
 def _h(*arrays: object) -> str:
@@ -44,7 +65,7 @@ def digests() -> dict[str, object]:
     specs = {}
     for name, rollout, init in CASES:
         if name not in specs:
-            c = compile_file(ROOT / "examples" / f"{name}.sciltl")
+            c = _tag() if name == "tag" else compile_file(ROOT / "examples" / f"{name}.sciltl")
             m = c.program.model
             specs[name] = (m, compile_labeling(lower(c.abstraction), m.n_states), c.dfa)
         m, cl, dfa = specs[name]

@@ -86,3 +86,35 @@ def test_opponent_major_is_the_same_model_renumbered(tag):
         for a in mod.ACTIONS:
             assert mod.successors(s2, a, "opponent") == {
                 new[t]: p for t, p in mod.successors(s, a).items()}
+
+
+def test_the_lookahead_is_the_same_in_both_numberings(tmp_path):
+    """Numbered opponent-major, a belief that knows the robot's cell spans ~800 indices, and
+    the lookahead reads its prediction by walking the edges (kernels._lookahead's wide case)
+    instead of scanning the range: the same model, the same values (to rounding: the two
+    numberings add the same products in different orders)."""
+    from sciltl.compiler.frontend import compile_text
+    from sciltl.compiler.labeling import lower
+    from sciltl.runtime.belief import SparseBelief
+    from sciltl.runtime.labeling_eval import compile_labeling
+    from sciltl.runtime.mcts.engine import MCTSEngine
+
+    mod = _load_module()
+    got = {}
+    for order in ("robot", "opponent"):
+        path = mod.write_tag(tmp_path / f"tag-{order}.POMDP", order)
+        c = compile_text(f'model "{path}";\npred goal := {mod.GOAL[order]} >= 0.9;\n'
+                         f'spec reach := F goal;\n', file=str(tmp_path / "tag.sciltl"))
+        m = c.program.model
+        eng = MCTSEngine(m, compile_labeling(lower(c.abstraction), m.n_states), c.dfa, seed=0)
+        # the robot in cell 3, the opponent anywhere else: 28 states
+        robot = 3
+        opp = [o for o in range(29) if o != robot]
+        idx = [robot * 30 + o if order == "robot" else o * 29 + robot for o in opp]
+        order_ = np.argsort(idx)
+        b = SparseBelief(np.asarray(idx, np.int64)[order_], np.full(len(idx), 1 / len(idx)))
+        span = int(b.idx[-1] - b.idx[0])
+        got[order] = (span, eng.lookahead(b, c.dfa.init), eng.lookahead(b, c.dfa.init, steps=2))
+    assert got["robot"][0] < 30 and got["opponent"][0] > 700
+    np.testing.assert_allclose(got["robot"][1], got["opponent"][1], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(got["robot"][2], got["opponent"][2], rtol=0, atol=1e-12)

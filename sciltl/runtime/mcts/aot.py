@@ -71,7 +71,7 @@ BUNDLES: dict[str, tuple[str, ...]] = {
                    "float64:1", "float64:1", "float64:1", "int64:1", "float64:2"),
     "Scratch": ("float64:1", "float64:1", "int32:1", "float64:1", "float64:1", "int64:1",
                 "bool:1", "bool:1", "uint8:1", "int32:1", "int32:1", "float64:1", "float64:1",
-                "float64:1", "float64:1", "float64:1", "float64:1"),
+                "float64:1", "float64:1", "float64:1", "float64:1", "int32:1"),
     "Tree": ("int32:1", "int8:1", "int64:1", "int64:1", "int32:1", "int32:1", "int32:1",
              "int64:1", "float64:1", "int32:1", "uint8:1", "int32:1", "float64:1", "int64:1"),
 }

@@ -391,7 +391,7 @@ def _scratch(S: int, A: int, cl: CompiledLabeling) -> Scratch:
                    ok=np.zeros(A, np.uint8), cand=np.zeros(A, np.int32),
                    pidx=np.zeros(S, np.int32), pp=np.zeros(S), tau=np.zeros(na),
                    mu=np.zeros(cl.n_props), fstack=np.zeros(max(len(cl.prog_op), 1) + 1),
-                   la=np.zeros(max(A, 1)), vr=np.zeros(na))
+                   la=np.zeros(max(A, 1)), vr=np.zeros(na), cidx=np.zeros(S, np.int32))
 
 
 def _tree(nodes: int, pool: int, A: int) -> Tree:

@@ -133,6 +133,7 @@ class Scratch(NamedTuple):
     fstack: np.ndarray  # float64: the fuzzy program stack
     la: np.ndarray      # float64 (A,): one-step lookahead values (_lookahead)
     vr: np.ndarray      # float64 (atoms,): reach potentials of a posterior (_lookahead)
+    cidx: np.ndarray    # int32 (S,): a wide prediction's states, sorted (_lookahead)
 
 
 class HeurArrays(NamedTuple):
@@ -809,6 +810,7 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
     pp = scr.pp
     la = scr.la
     vr = scr.vr
+    cidx = scr.cidx
     reach = heur.reach
     W = heur.W
     R = W.shape[0]
@@ -824,6 +826,25 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
                                       model.E_lo, model.E_hi, acc)
         else:
             lo, hi, ne = _scatter_csr(bidx, bp, boff, blen, scale, a, T_ptr, T_idx, T_p, acc)
+        # The prediction's states: its index range [lo, hi] when that is compact, else (as
+        # the update's read-back) the successors found by walking the edges, each once, sorted:
+        # the same states in the same order, so the same bits, but Z scans of the support
+        # rather than of a span that can be 30 times wider (Tag numbered opponent-major).
+        wide = hi - lo >= 4 * blen + 64
+        nc = hi - lo + 1
+        if wide:
+            nc = 0
+            for k in range(blen):
+                s = bidx[boff + k]
+                for e in range(T_ptr[a, s], T_ptr[a, s + 1]):
+                    j = T_idx[e]
+                    if acc[j] > 0.0:
+                        cidx[nc] = j
+                        nc += 1
+                        acc[j] = -acc[j]        # seen: flipped back below
+            for t in range(nc):
+                acc[cidx[t]] = -acc[cidx[t]]
+            cidx[:nc].sort()
         tw = 0.0
         tv = 0.0
         for o in range(Z):
@@ -832,7 +853,8 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
             tot = 0.0
             vmax = 0.0
             vmin = np.inf
-            for j in range(lo, hi + 1):
+            for t in range(nc):
+                j = np.int64(cidx[t]) if wide else lo + t
                 v = acc[j] * Ow[j]
                 if v > 0.0:
                     pidx[n] = j
@@ -854,8 +876,8 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
                         vr[i] = x / tot
             tv += tot * _soft_value(delta[q, m], m, n, lab, dfa, heur, scr)
             tw += tot
-        for j in range(lo, hi + 1):
-            acc[j] = 0.0
+        for t in range(nc):
+            acc[cidx[t] if wide else lo + t] = 0.0
         la[a] = tv / tw if tw > 0.0 else 0.0
     return la
 

@@ -188,12 +188,22 @@ def checked(name: str, fn: Callable[..., Any], bundles: dict[str, type]) -> Call
     ``TypeError`` where the compiled code would have read the wrong memory."""
     specs = tuple(_parse(c) for c in SIGNATURES[name][0])
     wheres = tuple(f"{name} argument {i}" for i in range(len(specs)))
+    # The bundle last checked in each place, kept (so its id is not reused): an engine passes
+    # the same bundles to every call, and checking a tree's ~80 arrays each time cost ~0.1 ms,
+    # a tenth of a cheap decision under a time budget. A bundle is a tuple: it cannot change.
+    last: list[Any] = [None] * len(specs)
 
     def call(*args: Any) -> Any:
         if len(args) != len(specs):
             raise TypeError(f"{name} takes {len(specs)} arguments, got {len(args)}")
-        for spec, x, where in zip(specs, args, wheres):
-            _check_value(spec, x, where, bundles)
+        for i, (spec, x, where) in enumerate(zip(specs, args, wheres)):
+            if spec[0] == "bundle":
+                if last[i] is x:
+                    continue
+                _check_value(spec, x, where, bundles)
+                last[i] = x
+            else:
+                _check_value(spec, x, where, bundles)
         return fn(*args)
 
     call.__name__ = name

@@ -29,7 +29,8 @@ needs_aot = pytest.mark.skipif(
 def test_the_package_runs_the_module_built_from_its_kernels():
     """Installed the way the README says, the package has the module and it is fresh; a
     stale one (kernels.py edited since: `sciltlc warmup` rebuilds it) fails here, loudly."""
-    assert mcts.AOT is not None, f"no ahead-of-time kernels: {mcts.AOT_WHERE}"
+    assert mcts.AOT is not None, (f"no ahead-of-time kernels: {mcts.AOT_WHERE}; "
+                                  "`sciltlc warmup` builds them")
     assert hasattr(mcts.AOT, "tag_" + aot.source_tag())
     assert set(aot.SIGNATURES) <= set(dir(mcts.AOT))
 

@@ -43,8 +43,8 @@ from sciltl.runtime.mcts.kernels import (
     Scratch, Tree)
 from sciltl.runtime.product import dfa_distance
 
-_BUNDLES = {"ModelArrays": ModelArrays, "LabelArrays": LabelArrays, "DFAArrays": DFAArrays,
-            "HeurArrays": HeurArrays, "Scratch": Scratch, "Tree": Tree}
+_BUNDLES: dict[str, type] = {c.__name__: c for c in (ModelArrays, LabelArrays, DFAArrays,
+                                                     HeurArrays, Scratch, Tree)}
 
 
 def _entry(name: str) -> Callable:

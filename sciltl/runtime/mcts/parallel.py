@@ -5,9 +5,10 @@ with its own generator (thread 0 the engine's own seed, thread ``i`` a seed deri
 ``(seed, i)``), its own scratch arrays and its own tree; only the read-only model, labeling,
 DFA and heuristic arrays are shared. A decision's simulations are split between the trees
 (``sims // N`` each, the first ``sims % N`` one more), every tree searches in its own Python
-thread (``kernels._search`` releases the GIL: ``nogil=True``), and the root statistics are
-merged: per root action the visits add up and the values are the visit-weighted mean of the
-trees' values (the mean return over all the simulations that tried it). The choice is
+thread (``kernels._search`` releases the GIL: ``nogil=True``; so does its ahead-of-time build,
+``aot_build``), and the root statistics are merged: per root action the visits add up and
+the values are the visit-weighted mean of the trees' values (the mean return over all the
+simulations that tried it). The choice is
 ``MCTSEngine.best_action``'s rule on the merged root.
 
 Why root parallelism: the trees share nothing while they search, so there is no lock, no

@@ -15,10 +15,10 @@ sudo=""
 if [ "$(id -u)" -ne 0 ]; then sudo="sudo"; fi
 if command -v apt-get >/dev/null 2>&1; then
   $sudo apt-get update -qq
-  # gcc and the Python headers: the package build compiles the search kernels ahead of time
-  # (numba's pycc builds a C extension; hatch_build.py)
+  # C and C++ compilers and the Python headers: the package build compiles the search kernels
+  # ahead of time (numba's pycc builds a C extension with numba's C++ runtime; hatch_build.py)
   DEBIAN_FRONTEND=noninteractive $sudo apt-get install -y -qq mona graphviz python3-venv \
-    python3-dev gcc chromium >/dev/null
+    python3-dev gcc g++ chromium >/dev/null
 else
   echo "setup: no apt-get here; install mona and graphviz yourself" >&2
 fi

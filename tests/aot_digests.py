@@ -64,6 +64,8 @@ def digests() -> dict[str, object]:
     out: dict[str, object] = {"aot": mcts.AOT is not None}
     specs = {}
     for name, rollout, init in CASES:
+        if name == "tag" and not (ROOT / "bench" / "tag_model.py").exists():
+            continue        # an sdist has no bench/
         if name not in specs:
             c = _tag() if name == "tag" else compile_file(ROOT / "examples" / f"{name}.sciltl")
             m = c.program.model

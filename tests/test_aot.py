@@ -21,8 +21,9 @@ ROOT = HERE.parent
 _JIT = dict(os.environ, SCILTL_KERNELS="jit")
 
 needs_aot = pytest.mark.skipif(
-    mcts.AOT is None and bool(os.environ.get("SCILTL_NO_AOT") or os.environ.get("SCILTL_KERNELS")),
-    reason="the ahead-of-time kernels are off here (SCILTL_NO_AOT or SCILTL_KERNELS is set)")
+    mcts.AOT is None and (os.environ.get("SCILTL_NO_AOT", "0") not in ("", "0")
+                          or os.environ.get("SCILTL_KERNELS") == "jit"),
+    reason="the ahead-of-time kernels are off here (SCILTL_NO_AOT or SCILTL_KERNELS=jit)")
 
 
 @needs_aot
@@ -38,8 +39,26 @@ def test_the_package_runs_the_module_built_from_its_kernels():
 def test_a_module_of_another_source_is_not_used():
     found, why = aot.find(tag="0" * 16)
     assert found is None
-    if any(os.path.exists(p) for p in aot.candidates()):
+    if os.path.exists(aot.candidates()[0]):
         assert "stale" in why
+
+
+def test_the_tag_covers_the_signature_tables(monkeypatch):
+    """A module is compiled for the types of ``aot.SIGNATURES``, and ``checked`` lets through
+    what the tables say: a module built from other tables must count as stale, not run."""
+    tag = aot.source_tag()
+    changed = dict(aot.SIGNATURES, _allowed=(("int64:1",) + aot.SIGNATURES["_allowed"][0][1:],
+                                             aot.SIGNATURES["_allowed"][1]))
+    monkeypatch.setattr(aot, "SIGNATURES", changed)
+    assert aot.source_tag() != tag
+
+
+@needs_aot
+def test_the_module_releases_the_gil():
+    """Built with the JIT's nogil (aot_build sets it on pycc's compile calls): its wrappers
+    call PyEval_SaveThread, so --threads runs the trees at once."""
+    with open(mcts.AOT_WHERE, "rb") as f:
+        assert b"PyEval_SaveThread" in f.read()
 
 
 @needs_aot
@@ -101,7 +120,8 @@ def test_a_wrong_argument_is_refused_not_read():
     ok = np.zeros(2, np.uint8)
     avail = np.ones((2, 3), np.uint8)
     assert engine._allowed(np.zeros(3, np.int32), 0, 3, avail, True, ok) == 2
-    with pytest.raises(TypeError, match="argument 0: expected a writable C-contiguous 1-d int32"):
+    with pytest.raises(TypeError, match="argument 0: expected a writable, aligned, C-contiguous "
+                                        "1-d int32"):
         engine._allowed(np.zeros(3, np.float64), 0, 3, avail, True, ok)
     with pytest.raises(TypeError, match="argument 3"):
         engine._allowed(np.zeros(3, np.int32), 0, 3, avail[:, ::2], True, ok)
@@ -109,3 +129,33 @@ def test_a_wrong_argument_is_refused_not_read():
         engine._allowed(np.zeros(3, np.int32), 0, 3, avail, 1, ok)
     with pytest.raises(TypeError, match="takes 6 arguments"):
         engine._allowed(np.zeros(3, np.int32), 0, 3, avail, True)
+
+
+@pytest.mark.slow
+def test_a_wheel_carries_its_module(tmp_path):
+    """A standard wheel of the checkout (not the editable install the tests run from) holds a
+    fresh module, and installed into a new venv it plans without numba (a minute and a half
+    of compiling: --runslow)."""
+    env = {k: v for k, v in os.environ.items() if k != "SCILTL_NO_AOT"}
+    wheels = tmp_path / "wheels"
+    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
+                    "--no-build-isolation", "--no-index", str(ROOT), "-w", str(wheels)],
+                   check=True, cwd=tmp_path, env=env)
+    (whl,) = wheels.glob("sciltl-*.whl")
+    assert "py3-none-any" not in whl.name
+    venv = tmp_path / "venv"
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
+    py = venv / "bin" / "python"
+    import sysconfig
+    site = Path(subprocess.run([py, "-c", "import sysconfig; print(sysconfig.get_paths()"
+                                "['purelib'])"], check=True, capture_output=True,
+                               text=True).stdout.strip())
+    (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
+    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
+                    "--no-index", str(whl)], check=True)
+    probe = ("import sys, sciltl.runtime.mcts as m; print(m.AOT is not None, "
+             "str(m.AOT_WHERE).startswith(sys.prefix), 'numba' in sys.modules)")
+    clean = {k: v for k, v in env.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+    out = subprocess.run([py, "-c", probe], cwd=tmp_path, env=clean, capture_output=True,
+                         text=True, check=True).stdout.split()
+    assert out == ["True", "True", "False"]

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 import time
@@ -27,8 +28,12 @@ def announce_compile(prog: str) -> None:
     from sciltl.runtime.mcts.cache import COMPILE_SECONDS, kernels_cached
 
     if not kernels_cached():
+        from sciltl.runtime.mcts import aot
+
+        why = aot.chosen()[1]
         print(f"{prog}: compiling the search kernels, once: ~{COMPILE_SECONDS} s "
-              "(`sciltlc warmup` does it ahead of time)", file=sys.stderr, flush=True)
+              f"(no ahead-of-time module: {why}; `sciltlc warmup` builds one)",
+              file=sys.stderr, flush=True)
 
 
 def _writable_dir(candidates: list[str]) -> str | None:
@@ -41,6 +46,16 @@ def _writable_dir(candidates: list[str]) -> str | None:
     return None
 
 
+def _cause(stderr: str) -> str:
+    """The line of a failed build's standard error that says what failed: the exception's
+    (numba's toolchain errors end with advice of their own, not the cause)."""
+    lines = [x.strip() for x in stderr.strip().splitlines() if x.strip()]
+    for line in reversed(lines):
+        if re.match(r"^[A-Za-z_.]*(Error|Exception)\b", line):
+            return line
+    return lines[-1] if lines else "no output"
+
+
 def _build_aot(quiet: bool) -> bool:
     """Build the ahead-of-time module in a fresh process (this one imported the JIT kernels);
     False when no folder can take it or the build fails."""
@@ -48,6 +63,10 @@ def _build_aot(quiet: bool) -> bool:
 
     folder = _writable_dir(aot.candidates())
     if folder is None:
+        if not quiet:
+            print("sciltlc warmup: no folder can take an ahead-of-time module (the package "
+                  f"folder and {aot.user_dir()} are read-only); compiling numba's JIT kernels "
+                  "instead", file=sys.stderr, flush=True)
         return False
     if not quiet:
         print(f"sciltlc warmup: compiling the search kernels ahead of time into {folder}, "
@@ -58,9 +77,8 @@ def _build_aot(quiet: bool) -> bool:
                          text=True)
     if res.returncode != 0:
         if not quiet:
-            tail = (res.stderr.strip().splitlines() or ["(no output)"])[-1]
-            print(f"sciltlc warmup: the ahead-of-time build failed ({tail}); compiling "
-                  "numba's JIT kernels instead", file=sys.stderr, flush=True)
+            print(f"sciltlc warmup: the ahead-of-time build failed ({_cause(res.stderr)}); "
+                  "compiling numba's JIT kernels instead", file=sys.stderr, flush=True)
         return False
     # Asked in a fresh process: this one loaded the stale module, and an extension module
     # once loaded stays what it was under its name.

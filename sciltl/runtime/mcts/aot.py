@@ -3,8 +3,9 @@
 ``kernels.py`` is the one source of the search. Numba compiles it at first use (``@njit``,
 a minute of LLVM from an empty cache) or, when the package is built, ahead of time
 (``aot_build``: numba's ``pycc``) into the extension module ``_kernels_aot`` beside this file.
-When that module is there and was built from this very ``kernels.py`` (it exports a function
-named after the file's SHA-256, ``tag_<16 hex digits>``), the search runs it and numba is not
+When that module is there and was built from this very ``kernels.py`` and these signature
+tables (it exports a function named after their SHA-256, ``tag_<16 hex digits>``), the search
+runs it and numba is not
 imported at all: a fresh process plans within a second, with an empty numba cache, in a
 read-only install or on a Dask worker. When it is missing, stale (``kernels.py`` edited since
 the build, as in an editable checkout) or disabled (``SCILTL_KERNELS=jit``), the kernels are
@@ -25,6 +26,7 @@ import importlib.machinery
 import importlib.util
 import os
 import sysconfig
+import weakref
 from collections.abc import Callable
 from types import ModuleType
 from typing import Any
@@ -32,7 +34,6 @@ from typing import Any
 import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
-SOURCE = os.path.join(HERE, "kernels.py")
 MODULE = "_kernels_aot"
 
 # The entry kernels Python calls, with the argument types the engine passes: a bundle's name
@@ -77,11 +78,16 @@ BUNDLES: dict[str, tuple[str, ...]] = {
 }
 
 
-def source_tag(path: str = SOURCE) -> str:
-    """The first 16 hex digits of the SHA-256 of ``kernels.py``: what a module built from it
-    is named after (``tag_<this>``)."""
-    with open(path, "rb") as f:
-        return hashlib.sha256(f.read()).hexdigest()[:16]
+def source_tag(folder: str = HERE) -> str:
+    """The first 16 hex digits of the SHA-256 of what decides the compiled code: ``kernels.py``,
+    the signature tables above (the types each entry is compiled for and checked against) and
+    ``aot_build.py`` (its flags); a module built from them is named after it (``tag_<this>``)."""
+    d = hashlib.sha256()
+    for name in ("kernels.py", "aot_build.py"):
+        with open(os.path.join(folder, name), "rb") as f:
+            d.update(f.read())
+    d.update(repr((SIGNATURES, BUNDLES)).encode())
+    return d.hexdigest()[:16]
 
 
 def filename() -> str:
@@ -95,9 +101,11 @@ def user_dir() -> str:
     return os.path.join(base, "sciltl", "aot")
 
 
-def candidates() -> list[str]:
-    """The paths the module is looked for at, first the package folder's."""
-    return [os.path.join(HERE, filename()), os.path.join(user_dir(), filename())]
+def candidates(tag: str | None = None) -> list[str]:
+    """The paths the module is looked for at: the package folder's, then the user cache's
+    folder for this tag (every venv and version of the package shares that cache)."""
+    tag = source_tag() if tag is None else tag
+    return [os.path.join(HERE, filename()), os.path.join(user_dir(), tag, filename())]
 
 
 def _import(path: str) -> ModuleType | None:
@@ -117,7 +125,7 @@ def find(tag: str | None = None) -> tuple[ModuleType | None, str]:
         return None, "SCILTL_KERNELS=jit"
     tag = source_tag() if tag is None else tag
     why = "no ahead-of-time module was built (a pure-Python install)"
-    for path in candidates():
+    for path in candidates(tag):
         if not os.path.exists(path):
             continue
         try:
@@ -125,9 +133,10 @@ def find(tag: str | None = None) -> tuple[ModuleType | None, str]:
         except ImportError as e:        # another interpreter's or a broken build
             why = f"{path} does not load: {e}"
             continue
-        if mod is not None and hasattr(mod, "tag_" + tag):
+        if mod is not None and hasattr(mod, "tag_" + tag) and \
+                all(hasattr(mod, name) for name in SIGNATURES):
             return mod, path
-        why = f"{path} was built from another kernels.py (it is stale)"
+        why = f"{path} was built from other kernels or tables (it is stale)"
     return None, why
 
 
@@ -158,17 +167,20 @@ def _check_value(spec: tuple, x: Any, where: str, bundles: dict[str, type]) -> N
     kind = spec[0]
     if kind == "array":
         if (type(x) is not np.ndarray or x.dtype != spec[1] or x.ndim != spec[2]
-                or not x.flags.c_contiguous or not x.flags.writeable):
+                or not x.flags.c_contiguous or not x.flags.writeable or not x.flags.aligned):
             got = (f"{x.dtype}, {x.ndim}-d, C-contiguous={x.flags.c_contiguous}, "
-                   f"writable={x.flags.writeable}" if isinstance(x, np.ndarray)
-                   else type(x).__name__)
-            raise TypeError(f"{where}: expected a writable C-contiguous {spec[2]}-d "
+                   f"writable={x.flags.writeable}, aligned={x.flags.aligned}"
+                   if isinstance(x, np.ndarray) else type(x).__name__)
+            raise TypeError(f"{where}: expected a writable, aligned, C-contiguous {spec[2]}-d "
                             f"{spec[1]} array, got {got}")
     elif kind == "bundle":
         cls: Any = bundles[spec[1]]
         if type(x) is not cls:
             raise TypeError(f"{where}: expected a {spec[1]}, got {type(x).__name__}")
         tup: Any = x
+        if len(tup) != len(spec[2]):        # a class and its table out of step
+            raise TypeError(f"{where}: {spec[1]} has {len(tup)} fields, the table "
+                            f"{len(spec[2])}")
         for name, sub, v in zip(tup._fields, spec[2], tup):
             _check_value(sub, v, f"{where}.{name}", bundles)
     elif kind == "int":
@@ -188,20 +200,34 @@ def checked(name: str, fn: Callable[..., Any], bundles: dict[str, type]) -> Call
     ``TypeError`` where the compiled code would have read the wrong memory."""
     specs = tuple(_parse(c) for c in SIGNATURES[name][0])
     wheres = tuple(f"{name} argument {i}" for i in range(len(specs)))
-    # The bundle last checked in each place, kept (so its id is not reused): an engine passes
-    # the same bundles to every call, and checking a tree's ~80 arrays each time cost ~0.1 ms,
-    # a tenth of a cheap decision under a time budget. A bundle is a tuple: it cannot change.
-    last: list[Any] = [None] * len(specs)
+    # Per place, what the bundle last checked there held: a weak reference to each of its
+    # arrays (the type of each scalar). An engine passes the same bundles to every call, and
+    # checking a tree's ~80 arrays each time cost ~0.1 ms, a tenth of a cheap decision under a
+    # time budget; a bundle whose arrays are those same objects, still alive, has passed. The
+    # references are weak: a dropped engine's tree is freed as with the JIT. (An array's dtype
+    # or shape changed in place, private engine state, would not be seen again.)
+    seen: list[tuple | None] = [None] * len(specs)
+
+    def same(x: Any, held: tuple) -> bool:
+        for v, r in zip(x, held):
+            if type(r) is weakref.ref:
+                if r() is not v:
+                    return False
+            elif type(v) is not r:
+                return False
+        return len(x) == len(held)
 
     def call(*args: Any) -> Any:
         if len(args) != len(specs):
             raise TypeError(f"{name} takes {len(specs)} arguments, got {len(args)}")
         for i, (spec, x, where) in enumerate(zip(specs, args, wheres)):
             if spec[0] == "bundle":
-                if last[i] is x:
+                held = seen[i]
+                if held is not None and type(x) is bundles[spec[1]] and same(x, held):
                     continue
                 _check_value(spec, x, where, bundles)
-                last[i] = x
+                seen[i] = tuple(weakref.ref(v) if type(v) is np.ndarray else type(v)
+                                for v in x)
             else:
                 _check_value(spec, x, where, bundles)
         return fn(*args)

@@ -3,18 +3,20 @@
 Run by the package build (``hatch_build.py``, at ``pip install``), by ``sciltlc warmup`` when
 the module is missing or stale and a folder can take it, and by hand::
 
-    python -m sciltl.runtime.mcts.aot_build            # into the package folder
-    python -m sciltl.runtime.mcts.aot_build --out DIR
+    python sciltl/runtime/mcts/aot_build.py            # into the package folder
+    python sciltl/runtime/mcts/aot_build.py --out DIR
 
 It reads only ``kernels.py`` and ``aot.py`` (loaded from their files, so the build needs
 numpy and numba and nothing else of sciltl) and compiles each entry kernel of
 ``aot.SIGNATURES`` into one extension module, with the JIT's options: the GIL released
 inside, for ``--threads``. Numba is imported by this module, which nothing else imports.
 
-Two details of ``pycc`` are worked around here, in one place each: it compiles without the
-``nogil`` flag the JIT kernels carry (the flag is set on its compile calls), and it targets
-the building machine's CPU only when told (``cpu``: ``"generic"`` for a module that must run
-on other machines of the same architecture, the default; ``"host"`` for this machine's).
+Two details of ``pycc``, handled here: it compiles without the ``nogil`` flag the JIT kernels
+carry (the flag is set on its compile calls: ``--threads`` runs its trees at once), and the
+module is built for a generic CPU of the architecture (no instruction this machine has and
+another may lack: a module in a shared cache or a wheel runs anywhere the wheel installs; its
+throughput is the JIT's, docs/performance.md). It needs a C and a C++ compiler (numba's
+runtime is C++) and the Python headers.
 """
 from __future__ import annotations
 
@@ -74,19 +76,28 @@ def numba_types(K: ModuleType, aot: ModuleType) -> dict:
             for name, (args, ret) in aot.SIGNATURES.items()}
 
 
-def build(out_dir: str, cpu: str = "generic", verbose: bool = False) -> str:
+def build(out_dir: str, verbose: bool = False) -> str:
     """Compile the module into ``out_dir`` and return its path (about a minute and a half of
-    one core: LLVM at -O3 for every entry kernel and what it inlines)."""
-    # A cache of its own: the JIT compiles the callees once more on the way and must not write
-    # into the package's numba cache from a build.
-    os.environ.setdefault("NUMBA_CACHE_DIR", tempfile.mkdtemp(prefix="sciltl-aot-nbcache-"))
+    one core: LLVM at -O3 for every entry kernel and what it inlines). Must run before numba
+    is imported in this process (its cache folder is set for the build)."""
+    # A cache of its own, removed after: the JIT compiles the callees once more on the way and
+    # must not write into the package's (or the user's) numba cache from a build.
+    nbcache = tempfile.mkdtemp(prefix="sciltl-aot-nbcache-")
+    os.environ["NUMBA_CACHE_DIR"] = nbcache
+    try:
+        return _build(out_dir, verbose)
+    finally:
+        shutil.rmtree(nbcache, ignore_errors=True)
+
+
+def _build(out_dir: str, verbose: bool) -> str:
     aot = _load("_sciltl_aot_spec", os.path.join(HERE, "aot.py"))
     K = _load("_sciltl_kernels_src", os.path.join(HERE, "kernels.py"))
     import numba.pycc.compiler as pycc_compiler
     from numba.pycc import CC
 
     sigs = numba_types(K, aot)
-    tag = aot.source_tag(os.path.join(HERE, "kernels.py"))
+    tag = aot.source_tag(HERE)
     compile_extra = pycc_compiler.compile_extra
 
     def nogil_compile_extra(typingctx, targetctx, func, args, return_type, flags, *a, **k):
@@ -97,7 +108,7 @@ def build(out_dir: str, cpu: str = "generic", verbose: bool = False) -> str:
     cc = CC(aot.MODULE)
     cc.output_dir = work
     cc.verbose = verbose
-    cc.target_cpu = "" if cpu == "generic" else cpu
+    cc.target_cpu = ""              # generic: see the module docstring
     for name, sig in sigs.items():
         cc.export(name, sig)(getattr(K, name).py_func)
 
@@ -123,15 +134,13 @@ def build(out_dir: str, cpu: str = "generic", verbose: bool = False) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     """Command line: build into ``--out`` (the package folder by default)."""
-    ap = argparse.ArgumentParser(prog="python -m sciltl.runtime.mcts.aot_build",
+    ap = argparse.ArgumentParser(prog="python sciltl/runtime/mcts/aot_build.py",
                                  description="compile the search kernels ahead of time")
     ap.add_argument("--out", default=HERE, help="folder for the module (default: the package)")
-    ap.add_argument("--cpu", default="generic",
-                    help="LLVM CPU name: generic (default, portable) or host")
     ap.add_argument("-v", "--verbose", action="store_true")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
-    path = build(args.out, cpu=args.cpu, verbose=args.verbose)
+    path = build(args.out, verbose=args.verbose)
     print(f"built {path} in {time.perf_counter() - t0:.0f} s")
     return 0
 

@@ -28,6 +28,7 @@ import sys
 import tempfile
 import time
 from types import ModuleType
+from typing import Any
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 
@@ -52,7 +53,22 @@ def jit_kernels() -> ModuleType:
         return kernels
     name = "_sciltl_kernels_jit"
     mod = sys.modules.get(name)
-    return mod if mod is not None else _load(name, os.path.join(HERE, "kernels.py"))
+    if mod is not None:
+        return mod
+    # A numba cache folder of its own: numba keys a cached kernel by its source file, and an
+    # entry compiled here refers to this module's name, which another process does not have
+    # ("No module named '_sciltl_kernels_jit'" from the package's own JIT, or from
+    # `sciltlc warmup --jit`, after this copy compiled a stale kernel first).
+    from numba.core import config as numba_config
+
+    config: Any = numba_config      # CACHE_DIR is set at run time: no stub declares it
+    saved = config.CACHE_DIR
+    base = saved or os.path.join(HERE, "__pycache__")
+    config.CACHE_DIR = os.path.join(base, "sciltl-kernels-copy")
+    try:
+        return _load(name, os.path.join(HERE, "kernels.py"))
+    finally:
+        config.CACHE_DIR = saved
 
 
 def numba_types(K: ModuleType, aot: ModuleType) -> dict:

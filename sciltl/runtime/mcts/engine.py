@@ -24,7 +24,7 @@ takes a while once). ``sciltl.runtime`` does not import it.
 from __future__ import annotations
 
 import time
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
 
@@ -100,6 +100,16 @@ def seed_state(seed: int) -> np.ndarray:
 
 # ---------------------------------------------------------------------------------------------
 # The bundles the kernels read.
+
+def _fit(bundle: Any) -> Any:
+    """``bundle`` with every array writable, aligned and C-contiguous, as the compiled kernels
+    take them: a copy where one is not (an array that came through Dask's pickling can be an
+    unaligned view of a message buffer, which the ahead-of-time kernels refuse)."""
+    bad = {f: np.require(v, requirements=["C", "A", "W"]) for f, v in zip(bundle._fields, bundle)
+           if isinstance(v, np.ndarray)
+           and not (v.flags.c_contiguous and v.flags.aligned and v.flags.writeable)}
+    return bundle._replace(**bad) if bad else bundle
+
 
 def model_arrays(model: Model) -> ModelArrays:
     """The model as the kernels read it: transitions flattened into one CSR (and padded)."""
@@ -488,10 +498,10 @@ class MCTSEngine:
             self._model, self._lab = shared._model, shared._lab
             self._dfa, self._heur = shared._dfa, shared._heur
         else:
-            self._model = model_arrays(model)
-            self._lab = labeling_arrays(self.cl, self.A)
-            self._dfa = dfa_arrays(dfa)
-            self._heur = heur_arrays(self.cl, dfa, model)
+            self._model = _fit(model_arrays(model))
+            self._lab = _fit(labeling_arrays(self.cl, self.A))
+            self._dfa = _fit(dfa_arrays(dfa))
+            self._heur = _fit(heur_arrays(self.cl, dfa, model))
         self._scr = _scratch(self.S, self.A, self.cl)
         self._path = np.zeros(self.depth + 2, np.int64)
         self._cdf = np.zeros(self.S)

@@ -49,7 +49,7 @@ def jit_kernels() -> ModuleType:
     the ahead-of-time module is compared with, and what tests of single kernels call)."""
     pkg = sys.modules.get("sciltl.runtime.mcts.aot")
     if pkg is not None and pkg.chosen()[0] is None:
-        from sciltl.runtime.mcts import kernels
+        import sciltl.runtime.mcts.kernels as kernels
         return kernels
     name = "_sciltl_kernels_jit"
     mod = sys.modules.get(name)

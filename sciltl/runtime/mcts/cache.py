@@ -90,13 +90,13 @@ def configure_cache() -> str:
 def kernels_cached(names: tuple[str, ...] = SEARCH_KERNELS) -> bool:
     """Whether the kernels ``names`` are in numba's cache, fresh for this source and this
     CPU (read from their index files; nothing is compiled or loaded)."""
-    from sciltl.runtime.mcts import aot
+    import sciltl.runtime.mcts.aot as aot
 
     if aot.chosen()[0] is not None:     # compiled ahead of time: nothing to compile or load
         return True
     from numba.core.registry import cpu_target
 
-    from sciltl.runtime.mcts import kernels
+    import sciltl.runtime.mcts.kernels as kernels
 
     codegen = cpu_target.target_context.codegen()
     for name in names:

@@ -36,8 +36,8 @@ from sciltl.runtime.belief import SparseBelief
 from sciltl.runtime.labeling_eval import (
     P_ATOM, P_CONST, P_NOT, P_OR, CompiledLabeling, compile_labeling)
 from sciltl.runtime.limits import EVERY_STEP, LOOKAHEAD_POSTERIORS, MAX_TREE_NODES
-from sciltl.runtime.mcts import aot
-from sciltl.runtime.mcts import kernels as _kernels
+import sciltl.runtime.mcts.aot as aot
+import sciltl.runtime.mcts.kernels as _kernels
 from sciltl.runtime.mcts.kernels import (
     ST_ACCEPT, ST_RUNNING, ST_STUCK, ST_TRAP, DFAArrays, HeurArrays, LabelArrays, ModelArrays,
     Scratch, Tree)

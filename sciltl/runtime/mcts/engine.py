@@ -141,8 +141,8 @@ def model_arrays(model: Model) -> ModelArrays:
         avail = np.ascontiguousarray(np.asarray(model.available, dtype=np.uint8))
         has = True
     E_idx, E_p, E_lo, E_hi, ell = _padded(T_ptr, T_idx, T_p, A, S)
-    return ModelArrays(T_ptr=T_ptr, T_idx=T_idx, T_p=T_p, E_idx=E_idx, E_p=E_p, E_lo=E_lo,
-                       E_hi=E_hi, ell=ell, O=O, Ot=Ot, o_act=o_act, avail=avail, has_avail=has)
+    return _fit(ModelArrays(T_ptr=T_ptr, T_idx=T_idx, T_p=T_p, E_idx=E_idx, E_p=E_p, E_lo=E_lo,
+                       E_hi=E_hi, ell=ell, O=O, Ot=Ot, o_act=o_act, avail=avail, has_avail=has))
 
 
 def _padded(T_ptr: np.ndarray, T_idx: np.ndarray, T_p: np.ndarray, A: int, S: int) -> tuple:
@@ -204,20 +204,20 @@ def labeling_arrays(cl: CompiledLabeling, n_actions: int | None = None) -> Label
         if b - a == 1 and int(cl.prog_op[a]) == 0:
             prop_atom[i] = cl.prog_arg[a]
     simple = bool((prop_atom >= 0).all())
-    return LabelArrays(
+    return _fit(LabelArrays(
         inv_ptr=inv_ptr, inv_atom=np.ascontiguousarray(cl.inv_atom[keep]),
         inv_coef=np.ascontiguousarray(cl.inv_coef[keep]), atom_kind=cl.atom_kind,
         atom_op=cl.atom_op, atom_c=cl.atom_c, atom_size=cl.atom_size, atom_all=atom_all,
         any_all=bool(atom_all.any()), prog_op=cl.prog_op, prog_arg=cl.prog_arg,
         prop_start=cl.prop_start, prop_atom=prop_atom, simple=simple, eps=float(cl.eps),
-        act_bits=act_bits, did_mask=int(np.bitwise_or.reduce(act_bits)))
+        act_bits=act_bits, did_mask=int(np.bitwise_or.reduce(act_bits))))
 
 
 def dfa_arrays(dfa: DFA) -> DFAArrays:
     """The DFA as the kernels read it, with each state's distance to acceptance."""
-    return DFAArrays(delta=np.ascontiguousarray(dfa.delta, dtype=np.int32),
+    return _fit(DFAArrays(delta=np.ascontiguousarray(dfa.delta, dtype=np.int32),
                      accepting=np.ascontiguousarray(dfa.accepting, dtype=np.bool_),
-                     trap=int(dfa.trap), dist=dfa_distance(dfa))
+                     trap=int(dfa.trap), dist=dfa_distance(dfa)))
 
 
 def _entries_by_atom(cl: CompiledLabeling) -> list[np.ndarray]:
@@ -386,9 +386,9 @@ def heur_arrays(cl: CompiledLabeling, dfa: DFA, model: Model | None = None) -> H
 
     def g(x: np.ndarray) -> np.ndarray:
         return np.where(lg, np.log(np.maximum(x, 1e-300)), x)
-    return HeurArrays(good_ptr=ptr, good_let=np.asarray(lets, np.int64).reshape(-1),
+    return _fit(HeurArrays(good_ptr=ptr, good_let=np.asarray(lets, np.int64).reshape(-1),
                       dmax=int(finite.max()) if finite.size else 0, atom_lo=lo, atom_hi=hi,
-                      atom_log=lg, g_lo=g(lo), g_c=g(c), g_hi=g(hi), reach=reach, W=W)
+                      atom_log=lg, g_lo=g(lo), g_c=g(c), g_hi=g(hi), reach=reach, W=W))
 
 
 def _scratch(S: int, A: int, cl: CompiledLabeling) -> Scratch:
@@ -498,10 +498,10 @@ class MCTSEngine:
             self._model, self._lab = shared._model, shared._lab
             self._dfa, self._heur = shared._dfa, shared._heur
         else:
-            self._model = _fit(model_arrays(model))
-            self._lab = _fit(labeling_arrays(self.cl, self.A))
-            self._dfa = _fit(dfa_arrays(dfa))
-            self._heur = _fit(heur_arrays(self.cl, dfa, model))
+            self._model = model_arrays(model)
+            self._lab = labeling_arrays(self.cl, self.A)
+            self._dfa = dfa_arrays(dfa)
+            self._heur = heur_arrays(self.cl, dfa, model)
         self._scr = _scratch(self.S, self.A, self.cl)
         self._path = np.zeros(self.depth + 2, np.int64)
         self._cdf = np.zeros(self.S)

@@ -20,6 +20,7 @@ import lark
 from lark import Lark, Token, Transformer, v_args
 
 from sciltl.compiler.syntax import ast as A
+from sciltl.core.paths import user_cache
 from sciltl.errors import SciltlError, Span, read_text
 
 _NOT = {"!": "!", "not": "!"}
@@ -59,8 +60,7 @@ def _cache_path(text: str) -> Path | None:
         return None
     key = hashlib.sha256(repr((text, sorted(_OPTIONS.items()), lark.__version__,
                                sys.version_info[:2])).encode()).hexdigest()[:20]
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(base) / "sciltl" / f"parser-{key}.lark"
+    return Path(user_cache(f"parser-{key}.lark"))
 
 
 @functools.lru_cache(maxsize=1)

@@ -97,8 +97,9 @@ def filename() -> str:
 
 def user_dir() -> str:
     """Where ``sciltlc warmup`` builds the module when the package folder is read-only."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "sciltl", "aot")
+    from sciltl.core.paths import user_cache  # here: the build loads this file without sciltl
+
+    return user_cache("aot")
 
 
 def candidates(tag: str | None = None) -> list[str]:

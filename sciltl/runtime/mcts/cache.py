@@ -28,6 +28,7 @@ import numpy as np
 from sciltl.core.dfa import DFA
 from sciltl.core.labels import ExtremeAtom, Labeling
 from sciltl.core.model import Model
+from sciltl.core.paths import user_cache
 from sciltl.runtime.belief import SparseBelief
 
 # Compiling every kernel from an empty cache, on one core of the 2-core machine the
@@ -51,8 +52,7 @@ def _writable(path: str) -> bool:
 
 def user_cache_dir() -> str:
     """``$XDG_CACHE_HOME/sciltl/numba``, ``~/.cache/sciltl/numba`` without it."""
-    base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return os.path.join(base, "sciltl", "numba")
+    return user_cache("numba")
 
 
 def cache_dir_for(package_dir: str, environ: "os._Environ[str] | dict[str, str]") -> str | None:

@@ -25,17 +25,12 @@ CASES = [("drone", "uniform", "none"), ("drone", "greedy", "none"),
 def _tag():
     """bench/tag_model.py's Tag numbered opponent-major: its beliefs span wide index ranges
     (the lookahead's wide read-back)."""
-    import importlib.util
     import tempfile
 
+    from conftest import load_script
     from sciltl.compiler.frontend import compile_text
 
-    spec = importlib.util.spec_from_file_location("bench_tag_model",
-                                                  ROOT / "bench" / "tag_model.py")
-    assert spec is not None and spec.loader is not None
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
+    mod = load_script("bench/tag_model.py", "bench_tag_model")
     with tempfile.TemporaryDirectory() as d:
         path = mod.write_tag(Path(d) / "tag.POMDP", "opponent")
         return compile_text(f'model "{path}";\npred goal := {mod.GOAL["opponent"]} >= 0.9;\n'

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from conftest import wheel_in_fresh_venv
 from sciltl.runtime import mcts
 from sciltl.runtime.mcts import aot
 
@@ -137,22 +138,8 @@ def test_a_wheel_carries_its_module(tmp_path):
     fresh module, and installed into a new venv it plans without numba (a minute and a half
     of compiling: --runslow)."""
     env = {k: v for k, v in os.environ.items() if k != "SCILTL_NO_AOT"}
-    wheels = tmp_path / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
-                    "--no-build-isolation", "--no-index", str(ROOT), "-w", str(wheels)],
-                   check=True, cwd=tmp_path, env=env)
-    (whl,) = wheels.glob("sciltl-*.whl")
+    whl, py = wheel_in_fresh_venv(tmp_path, env)
     assert "py3-none-any" not in whl.name
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
-    py = venv / "bin" / "python"
-    import sysconfig
-    site = Path(subprocess.run([py, "-c", "import sysconfig; print(sysconfig.get_paths()"
-                                "['purelib'])"], check=True, capture_output=True,
-                               text=True).stdout.strip())
-    (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
-                    "--no-index", str(whl)], check=True)
     probe = ("import sys, sciltl.runtime.mcts as m; print(m.AOT is not None, "
              "str(m.AOT_WHERE).startswith(sys.prefix), 'numba' in sys.modules)")
     clean = {k: v for k, v in env.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}

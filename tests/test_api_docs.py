@@ -5,7 +5,6 @@ writes) runs with ``--runslow``; the default run builds every page without the s
 highlighting is over half of the ~20 s build) and one page with it."""
 from __future__ import annotations
 
-import importlib.util
 from pathlib import Path
 
 import pytest
@@ -18,11 +17,7 @@ pytest.importorskip("pdoc", reason="the API reference needs pdoc (extra: docs)")
 
 
 def _api_docs():
-    spec = importlib.util.spec_from_file_location("api_docs", ROOT / "scripts" / "api_docs.py")
-    assert spec is not None and spec.loader is not None
-    api_docs = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(api_docs)
-    return api_docs
+    return conftest.load_script("scripts/api_docs.py", "api_docs")
 
 
 def test_the_api_reference_builds(tmp_path):

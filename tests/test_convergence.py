@@ -6,22 +6,18 @@ and more often. Asserted on trends over seeds, never on times.
 """
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import load_script
+
 from sciltl.compiler.labeling import lower
 from sciltl.runtime.exact.solve import solve
 
 ROOT = Path(__file__).resolve().parents[1]
-_spec = importlib.util.spec_from_file_location("bench_convergence",
-                                               ROOT / "bench" / "convergence.py")
-conv = importlib.util.module_from_spec(_spec)
-sys.modules[_spec.name] = conv      # dataclasses look their module up there
-_spec.loader.exec_module(conv)
+conv = load_script("bench/convergence.py", "bench_convergence")
 
 pytest.importorskip("numba")
 

@@ -1,21 +1,16 @@
 """The planning-quality benchmark runs (a smoke test: two small problems, a few runs)."""
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
+
+from conftest import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _load():
-    spec = importlib.util.spec_from_file_location("bench_quality", ROOT / "bench" / "quality.py")
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod     # its dataclasses look their module up there
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("bench/quality.py", "bench_quality")
 
 
 def test_quality_smoke(tmp_path, capsys):

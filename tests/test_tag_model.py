@@ -2,24 +2,18 @@
 stochastic rows, and the transitions its docstring states (checked by hand on a few states)."""
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from conftest import load_script
+
 ROOT = Path(__file__).resolve().parents[1]
 
 
 def _load_module():
-    spec = importlib.util.spec_from_file_location("bench_tag_model",
-                                                  ROOT / "bench" / "tag_model.py")
-    assert spec and spec.loader
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("bench/tag_model.py", "bench_tag_model")
 
 
 @pytest.fixture(scope="module")

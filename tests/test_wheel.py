@@ -7,8 +7,6 @@ from __future__ import annotations
 
 import os
 import subprocess
-import sys
-import sysconfig
 import zipfile
 from pathlib import Path
 
@@ -16,7 +14,7 @@ import pytest
 
 from sciltl.schemas import KINDS
 
-from conftest import EXAMPLES, ROOT
+from conftest import EXAMPLES, ROOT, wheel_in_fresh_venv
 
 
 # The wheels built here leave out the ahead-of-time kernels (a minute and a half of compiling
@@ -54,20 +52,8 @@ def test_the_installed_wheel_runs_without_the_checkout(tmp_path) -> None:
     """pip wheel, then pip install into a new venv; the dependencies come from this venv's
     site-packages (a .pth line: offline, and the editable sciltl's own .pth is not read there),
     sciltl itself only from the wheel."""
-    wheels = tmp_path / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
-                    "--no-build-isolation", "--no-index", str(ROOT), "-w", str(wheels)],
-                   check=True, cwd=tmp_path, env=_NO_AOT)
-    (whl,) = wheels.glob("sciltl-*.whl")
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
-    py = venv / "bin" / "python"
-    site = Path(subprocess.run([py, "-c", "import sysconfig; print(sysconfig.get_paths()"
-                                "['purelib'])"], check=True, capture_output=True,
-                               text=True).stdout.strip())
-    (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
-                    "--no-index", str(whl)], check=True)
+    _, py = wheel_in_fresh_venv(tmp_path, _NO_AOT)
+    venv = py.parent.parent
     work = tmp_path / "outside"          # not the repository, nor under it
     work.mkdir()
     (work / "tiger.sciltl").write_text((EXAMPLES / "tiger.sciltl").read_text())

@@ -146,10 +146,12 @@ PINNED = [
 @pytest.mark.parametrize("example, rollout, init, seed, sims, nodes, stats", PINNED)
 def test_specs_without_did_give_the_trees_they_gave_before(example, rollout, init, seed, sims,
                                                            nodes, stats, monkeypatch):
-    """The pins predate the heuristic's marginal groups and reach potentials: with both
-    turned off the trees must still be those (which also pins that the rollout reading the
-    prior it was given, instead of computing it again, changed nothing)."""
+    """The pins predate the heuristic's marginal groups, reach potentials and random steps
+    where guidance makes no progress: with all three turned off the trees must still be those
+    (which also pins that the rollout reading the prior it was given, instead of computing it
+    again, changed nothing)."""
     import sciltl.runtime.mcts.engine as engine
+    monkeypatch.setattr(engine, "PROGRESS_TOL", -np.inf)
     monkeypatch.setattr(engine, "marginal_max_groups", lambda cl: [])
     monkeypatch.setattr(engine, "reach_potentials",
                         lambda model, cl, skip: (np.full(max(cl.n_atoms, 1), -1, np.int64),

@@ -308,3 +308,34 @@ def test_exact_ties_go_to_the_step_that_makes_progress():
     assert tie[1] == 1.0 and tie[0] < 1.0
     plain = _engine(m, cl, dfa, rollout="uniform")
     assert plain.tie_values() is None
+
+
+def test_a_guided_step_without_progress_steps_at_random(monkeypatch):
+    """twotargets: a searcher that has looked at its cell and found it empty gains almost
+    nothing by looking again (a move, exactly nothing), so the greedy lookahead step kept
+    looking where it stood. Below ``PROGRESS_TOL`` of expected progress the step is random:
+    from the prior, rollouts reach acceptance about twice as often (7.0% -> 12.7% here), and
+    with the rule turned off the rollouts are the old ones."""
+    from pathlib import Path
+
+    import sciltl.runtime.mcts.engine as engine
+    from sciltl.compiler.frontend import compile_file
+    from sciltl.compiler.labeling import lower
+    path = Path(__file__).resolve().parents[1] / "bench" / "problems" / "twotargets.sciltl"
+    if not path.exists():
+        pytest.skip("bench/problems is not in this tree (an sdist)")
+    c = compile_file(str(path))
+    m = c.program.model
+    cl = compile_labeling(lower(c.abstraction), m.n_states)
+    x = initial_state(m, cl, c.dfa)
+
+    def share(tol: float) -> float:
+        monkeypatch.setattr(engine, "PROGRESS_TOL", tol)
+        e = MCTSEngine(m, cl, c.dfa, rollout="lookahead", seed=3)
+        rng = np.random.default_rng(0)
+        states = rng.choice(x.belief.idx, size=200, p=x.belief.p)
+        return float(np.mean([e.rollout_mean(x.belief, x.q, int(s), 8, n=10) for s in states]))
+
+    on, off = share(engine.PROGRESS_TOL), share(-np.inf)
+    assert on > off + 0.03, (on, off)
+    assert share(-np.inf) == off    # seeded: the same rollouts again

@@ -69,10 +69,10 @@ BUNDLES: dict[str, tuple[str, ...]] = {
                     "bool", "float", "int64:1", "int"),
     "DFAArrays": ("int32:2", "bool:1", "int", "int32:1"),
     "HeurArrays": ("int64:1", "int64:1", "int", "float64:1", "float64:1", "bool:1",
-                   "float64:1", "float64:1", "float64:1", "int64:1", "float64:2"),
+                   "float64:1", "float64:1", "float64:1", "int64:1", "float64:2", "float"),
     "Scratch": ("float64:1", "float64:1", "int32:1", "float64:1", "float64:1", "int64:1",
                 "bool:1", "bool:1", "uint8:1", "int32:1", "int32:1", "float64:1", "float64:1",
-                "float64:1", "float64:1", "float64:1", "float64:1", "int32:1"),
+                "float64:1", "float64:1", "float64:1", "float64:1", "int32:1", "float64:1"),
     "Tree": ("int32:1", "int8:1", "int64:1", "int64:1", "int32:1", "int32:1", "int32:1",
              "int64:1", "float64:1", "int32:1", "uint8:1", "int32:1", "float64:1", "int64:1"),
 }

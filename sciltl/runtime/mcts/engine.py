@@ -278,6 +278,11 @@ def marginal_max_groups(cl: CompiledLabeling) -> list[list[int]]:
 
 
 REACH_GAMMA = 0.9            # a reach atom's potential: this factor per step from its set
+# A guided rollout step whose best action is expected to raise the belief's soft value by less
+# than this takes a uniformly random action instead: the guidance says nothing there (on
+# twotargets, looking again at a cell found empty gains ~4e-4, a move 0), and a random step
+# explores where the greedy one would stay (docs/quality.md, sixth round; 1e-3 lost probe).
+PROGRESS_TOL = 3e-4
 REACH_MAX_ENTRIES = 1 << 22  # R·S of the potentials (32 MiB), at most: atoms past it get none
 REACH_MAX_EDGES = 1 << 24    # transitions walked by all the atoms' searches together, at most
 
@@ -388,11 +393,13 @@ def heur_arrays(cl: CompiledLabeling, dfa: DFA, model: Model | None = None) -> H
         return np.where(lg, np.log(np.maximum(x, 1e-300)), x)
     return _fit(HeurArrays(good_ptr=ptr, good_let=np.asarray(lets, np.int64).reshape(-1),
                       dmax=int(finite.max()) if finite.size else 0, atom_lo=lo, atom_hi=hi,
-                      atom_log=lg, g_lo=g(lo), g_c=g(c), g_hi=g(hi), reach=reach, W=W))
+                      atom_log=lg, g_lo=g(lo), g_c=g(c), g_hi=g(hi), reach=reach, W=W,
+                      progress=float(PROGRESS_TOL)))
 
 
-def _scratch(S: int, A: int, cl: CompiledLabeling) -> Scratch:
-    """The work arrays for ``S`` states, ``A`` actions and the labeling ``cl``."""
+def _scratch(S: int, A: int, cl: CompiledLabeling, Z: int = 1) -> Scratch:
+    """The work arrays for ``S`` states, ``A`` actions, ``Z`` observations and the labeling
+    ``cl``."""
     na = max(cl.n_atoms, 1)
     return Scratch(acc=np.zeros(S), ones=np.ones(S), rb_idx=np.zeros(2 * S, np.int32),
                    rb_p=np.zeros(2 * S), val=np.zeros(na), cnt=np.zeros(na, np.int64),
@@ -401,7 +408,8 @@ def _scratch(S: int, A: int, cl: CompiledLabeling) -> Scratch:
                    ok=np.zeros(A, np.uint8), cand=np.zeros(A, np.int32),
                    pidx=np.zeros(S, np.int32), pp=np.zeros(S), tau=np.zeros(na),
                    mu=np.zeros(cl.n_props), fstack=np.zeros(max(len(cl.prog_op), 1) + 1),
-                   la=np.zeros(max(A, 1)), vr=np.zeros(na), cidx=np.zeros(S, np.int32))
+                   la=np.zeros(max(A, 1)), vr=np.zeros(na), cidx=np.zeros(S, np.int32),
+                   sv=np.zeros(max(A * Z, 1)))
 
 
 def _tree(nodes: int, pool: int, A: int) -> Tree:
@@ -502,7 +510,7 @@ class MCTSEngine:
             self._lab = labeling_arrays(self.cl, self.A)
             self._dfa = dfa_arrays(dfa)
             self._heur = heur_arrays(self.cl, dfa, model)
-        self._scr = _scratch(self.S, self.A, self.cl)
+        self._scr = _scratch(self.S, self.A, self.cl, model.n_obs)
         self._path = np.zeros(self.depth + 2, np.int64)
         self._cdf = np.zeros(self.S)
         self._rng = seed_state(seed)

@@ -134,6 +134,7 @@ class Scratch(NamedTuple):
     la: np.ndarray      # float64 (A,): one-step lookahead values (_lookahead)
     vr: np.ndarray      # float64 (atoms,): reach potentials of a posterior (_lookahead)
     cidx: np.ndarray    # int32 (S,): a wide prediction's states, sorted (_lookahead)
+    sv: np.ndarray      # float64 (A·Z,): the soft value of each posterior (_lookahead)
 
 
 class HeurArrays(NamedTuple):
@@ -152,6 +153,8 @@ class HeurArrays(NamedTuple):
     reach: np.ndarray       # int64 (atoms,): the atom's row of W, -1 for none
     W: np.ndarray           # float64 (R, S): per reach atom, REACH_GAMMA^(steps from s to
     #                         its set); R may be 0
+    progress: float         # a guided rollout step whose best action raises the soft value
+    #                         by less steps at random (engine.PROGRESS_TOL)
 
 
 class Tree(NamedTuple):
@@ -811,6 +814,7 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
     la = scr.la
     vr = scr.vr
     cidx = scr.cidx
+    sv = scr.sv
     reach = heur.reach
     W = heur.W
     R = W.shape[0]
@@ -874,7 +878,9 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
                         for k in range(n):
                             x += pp[k] * W[r, pidx[k]]
                         vr[i] = x / tot
-            tv += tot * _soft_value(delta[q, m], m, n, lab, dfa, heur, scr)
+            x = _soft_value(delta[q, m], m, n, lab, dfa, heur, scr)
+            sv[a * Z + o] = x
+            tv += tot * x
             tw += tot
         for t in range(nc):
             acc[cidx[t] if wide else lo + t] = 0.0
@@ -972,7 +978,9 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fres
     Policies: ``0`` uniform over the allowed actions; ``1`` the greedy choice of ``_greedy``
     with probability ``1 - geps``, uniform otherwise; ``2`` the best one-step lookahead
     (``_pick_lookahead``) with probability ``1 - geps``, uniform otherwise, for the first
-    ``lsteps`` steps of the rollout, uniform after them.
+    ``lsteps`` steps of the rollout, uniform after them; a guided step whose best action is
+    expected to raise the soft value of the current belief (the one its last lookahead gave
+    for the posterior it reached) by less than ``heur.progress`` is uniform too.
 
     The rollout's beliefs stay unnormalized (the update's total is carried along and folded
     into the next update, once per support state), and their labels come from the update's
@@ -1003,22 +1011,31 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fres
     A = ok.shape[0]
     buf = 0
     scale = 1.0
+    Z = Ot.shape[1]
+    cur = -1.0      # the soft value of the current belief, when a lookahead gave it
     while depth < dmax:
         nok = A
         if has_avail:
             nok = _allowed(bidx, boff, blen, avail, has_avail, ok)
             if nok == 0:
                 return 0.0
+        looked = False
+        stay = True
         if policy == 1 and (geps <= 0.0 or _rand(st) >= geps):
             a = _greedy(bidx, bp, boff, blen, scale, q, model, lab, dfa, scr, st)
+            stay = False
         elif policy == 2 and lsteps > 0 and (geps <= 0.0 or _rand(st) >= geps):
             lsteps -= 1
             if fresh:
                 la = scr.la
             else:
                 la = _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr)
+            looked = True
             a = _pick_lookahead(la, ok, has_avail, st)
-        else:
+            # no action expected to move the spec-guided value: the guidance has nothing to
+            # say here, and a step at random explores where looking again would not
+            stay = la[a] - cur < heur.progress
+        if stay:
             a = _randint(st, nok)
             if has_avail:
                 for b in range(A):
@@ -1051,6 +1068,7 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fres
             return 1.0
         if q == trap:
             return 0.0
+        cur = scr.sv[a * Z + o] if looked else -1.0
         bidx = rb_idx
         bp = rb_p
         boff = doff

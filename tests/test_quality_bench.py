@@ -36,3 +36,21 @@ def test_problems_compile():
     assert len([p for p in q.PROBLEMS if p.solve]) >= 8
     for p in q.PROBLEMS:
         assert compile_file(p.file, sets=dict(p.sets)).dfa.n_states >= 2
+
+
+def test_regret_accounts_for_the_loss_against_the_optimum(capsys):
+    """bench/regret.py reads each decision against the exact policy: the regrets are
+    non-negative and their mean sum is what the runs lose against V*_H (the performance
+    difference law), to within the runs' sampling error."""
+    r = load_script("bench/regret.py", "bench_regret")
+    q = _load()
+    by_name = {p.name: p for p in q.PROBLEMS}
+    for name, sims in (("diagnose", 100), ("tiger", 50)):
+        m = r.measure(by_name[name], q.old_default(sims=sims), runs=100, seed=0, jobs=1)
+        assert all(v >= 0.0 for v in m["regret"].values())
+        lost = sum(m["regret"].values())
+        rate = m["successes"] / m["runs"]
+        se = (max(rate * (1 - rate), 0.01) / m["runs"]) ** 0.5
+        assert abs(rate - (m["vstar"] - lost)) <= 3 * se, (name, rate, m["vstar"], lost)
+    assert r.main(["tiger", "--runs", "3", "--sims", "20", "--config", "old"]) == 0
+    assert "tiger (old): V*_8" in capsys.readouterr().out

@@ -280,8 +280,9 @@ def marginal_max_groups(cl: CompiledLabeling) -> list[list[int]]:
 REACH_GAMMA = 0.9            # a reach atom's potential: this factor per step from its set
 # A guided rollout step whose best action is expected to raise the belief's soft value by less
 # than this takes a uniformly random action instead: the guidance says nothing there (on
-# twotargets, looking again at a cell found empty gains ~4e-4, a move 0), and a random step
-# explores where the greedy one would stay (docs/quality.md, sixth round; 1e-3 lost probe).
+# twotargets each further look at a cell found empty gains a tenth of the last one, 9.4e-3,
+# 9.7e-4, 9.7e-5, and a move 0), and a random step explores where the greedy one would stay
+# (docs/quality.md, sixth round; 1e-3 lost probe).
 PROGRESS_TOL = 3e-4
 REACH_MAX_ENTRIES = 1 << 22  # R·S of the potentials (32 MiB), at most: atoms past it get none
 REACH_MAX_EDGES = 1 << 24    # transitions walked by all the atoms' searches together, at most

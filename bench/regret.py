@@ -35,28 +35,15 @@ from sciltl.runtime.limits import MCTSSettings  # noqa: E402
 from sciltl.runtime.product import ACCEPTED  # noqa: E402
 
 
-def choice_values(policy, layer: int, node: int) -> dict[int, float]:
-    """``Q*`` per allowed action at node ``node`` of the solver's layer ``layer``."""
-    L = policy.layers[layer]
-    lo, hi = int(L.choice_ptr[node]), int(L.choice_ptr[node + 1])
-    return {int(L.choice_action[k]): float(L.choice_value[k]) for k in range(lo, hi)}
-
-
 def regrets(policy, actions: list[int], observations: list[int]) -> list[float]:
     """The regret of each decision of one run (until the run leaves the solved product:
     acceptance, the trap or the horizon)."""
     out = []
-    layer, node = 0, 0
-    for a, o in zip(actions, observations):
-        q = choice_values(policy, layer, node)
-        out.append(max(q.values()) - q[a])
-        L = policy.layers[layer]
-        c = next(k for k in range(int(L.choice_ptr[node]), int(L.choice_ptr[node + 1]))
-                 if int(L.choice_action[k]) == a)
-        _, nxt, _ = policy._child(layer, c, o)
-        if nxt is None or layer + 1 >= len(policy.layers):
+    for t, a in enumerate(actions):
+        q = policy.action_values(list(zip(actions[:t], observations[:t])))
+        if not q:
             break
-        layer, node = layer + 1, nxt
+        out.append(max(q.values()) - q[a])
     return out
 
 

@@ -315,6 +315,11 @@ def test_unavailable_actions_are_not_chosen():
     assert r.best_action_names == ["step"]
     assert set(r.action_values) == {0}           # leap is unavailable at x == 0
     assert r.policy.action([(0, 1)]) == [1]      # after step (seeing o1): leap
+    # Q* per allowed action along the history: at the root the solver's own, after step
+    # (x == 1, one step left) leap reaches the top and step does not; after leap, stopped
+    assert r.policy.action_values([]) == pytest.approx(r.action_values)
+    assert r.policy.action_values([(0, 1)]) == {0: 0.0, 1: 1.0}
+    assert r.policy.action_values([(0, 1), (1, 3)]) == {}
     r1, _ = solved(GATED, 1)
     assert r1.value == 0.0
 

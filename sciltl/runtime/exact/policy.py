@@ -129,10 +129,10 @@ class Policy:
             return self.layers[0].bid.shape[0]
         return self.layers[li + 1].bid.shape[0] if li + 1 < len(self.layers) else 0
 
-    def action(self, history: Sequence[tuple[int, int]] = ()) -> list[int]:
-        """The optimal actions after ``history`` (empty when the run has stopped there)."""
+    def _node(self, history: Sequence[tuple[int, int]]) -> tuple[int, int] | None:
+        """The (layer, node) that ``history`` leads to; None when the run has stopped there."""
         if self.root_status != RUNNING:
-            return []
+            return None
         li, i = 0, 0
         for depth, (a, o) in enumerate(history):
             L = self.layers[li]
@@ -142,12 +142,31 @@ class Policy:
                 raise SciltlError(f"action {self.model.actions[a]!r} is not available there")
             _, t, _ = self._child(li, cs[0], int(o))
             if t is None:
-                return []
+                return None
             nl = self._layer_of(depth + 1)
             if nl is None:
-                return []
+                return None
             li, i = nl, t
+        return li, i
+
+    def action(self, history: Sequence[tuple[int, int]] = ()) -> list[int]:
+        """The optimal actions after ``history`` (empty when the run has stopped there)."""
+        node = self._node(history)
+        if node is None:
+            return []
+        li, i = node
         return [int(self.layers[li].choice_action[c]) for c in self._best_choices(li, i)]
+
+    def action_values(self, history: Sequence[tuple[int, int]] = ()) -> dict[int, float]:
+        """``Q*`` per allowed action after ``history``: the best probability of acceptance
+        in the steps left after taking it (empty when the run has stopped there)."""
+        node = self._node(history)
+        if node is None:
+            return {}
+        li, i = node
+        L = self.layers[li]
+        return {int(L.choice_action[c]): float(L.choice_value[c])
+                for c in range(int(L.choice_ptr[i]), int(L.choice_ptr[i + 1]))}
 
     def _node_dict(self, li: int | None, i: int, status: str, depth: int,
                    max_depth: int, beliefs: bool, budget: list[int]) -> dict[str, Any]:

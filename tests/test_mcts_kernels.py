@@ -230,7 +230,7 @@ def test_compiled_letter_is_the_reference_letter(name):
             want = letter(cl, x)
             assert compiled_letter(cl, x) == want, name
             seen.add(want)
-            scr = engine._scratch(cl.n_states, 1, cl)
+            scr = engine._scratch(cl.n_states, 1, cl, 1)
             kernels._letter(x.idx.astype(np.int32), x.p, 0, x.support_size, 0,
                             cl.n_states - 1, 1.0, 0.0, 0.0, False, lab, scr)
             assert np.array_equal(scr.val[linear], atom_values(cl, x)[linear]), name

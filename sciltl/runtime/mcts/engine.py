@@ -398,9 +398,10 @@ def heur_arrays(cl: CompiledLabeling, dfa: DFA, model: Model | None = None) -> H
                       progress=float(PROGRESS_TOL)))
 
 
-def _scratch(S: int, A: int, cl: CompiledLabeling, Z: int = 1) -> Scratch:
+def _scratch(S: int, A: int, cl: CompiledLabeling, Z: int) -> Scratch:
     """The work arrays for ``S`` states, ``A`` actions, ``Z`` observations and the labeling
-    ``cl``."""
+    ``cl`` (``_lookahead`` writes ``A·Z`` soft values: a scratch for ``_letter`` alone may
+    pass 1 and 1)."""
     na = max(cl.n_atoms, 1)
     return Scratch(acc=np.zeros(S), ones=np.ones(S), rb_idx=np.zeros(2 * S, np.int32),
                    rb_p=np.zeros(2 * S), val=np.zeros(na), cnt=np.zeros(na, np.int64),
@@ -810,4 +811,4 @@ def compiled_update(model: Model, b: SparseBelief, a: int, o: int,
 def compiled_letter(cl: CompiledLabeling, b: SparseBelief) -> int:
     """The engine's letter of ``b``."""
     return int(_letter(b.idx.astype(np.int32), b.p, 0, b.support_size, 0, cl.n_states - 1,
-                       1.0, 0.0, 0.0, False, labeling_arrays(cl), _scratch(cl.n_states, 1, cl)))
+                       1.0, 0.0, 0.0, False, labeling_arrays(cl), _scratch(cl.n_states, 1, cl, 1)))

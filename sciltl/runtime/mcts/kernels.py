@@ -1012,7 +1012,9 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fres
     buf = 0
     scale = 1.0
     Z = Ot.shape[1]
-    cur = -1.0      # the soft value of the current belief, when a lookahead gave it
+    # the soft value of the current belief, from the lookahead that led to it; none (so the
+    # next step is guided) after a step no lookahead chose
+    cur = -np.inf
     while depth < dmax:
         nok = A
         if has_avail:
@@ -1068,7 +1070,7 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fres
             return 1.0
         if q == trap:
             return 0.0
-        cur = scr.sv[a * Z + o] if looked else -1.0
+        cur = scr.sv[a * Z + o] if looked else -np.inf
         bidx = rb_idx
         bp = rb_p
         boff = doff

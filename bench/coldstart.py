@@ -26,11 +26,15 @@ import resource
 import statistics
 import subprocess
 import sys
-import sysconfig
 import tempfile
 import time
+from pathlib import Path
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)    # sciltl.testing.wheel: the checkout's, not an installed one
+
+from sciltl.testing.wheel import build_wheel, venv_with  # noqa: E402
+
 DRONE = os.path.join(ROOT, "examples", "drone.sciltl")
 SYNTH = ["-m", "sciltl.cli", "synth", DRONE, "--runs", "1", "--sims", "100", "--quiet"]
 IMPORT = ["-c", "import sciltl.runtime.mcts"]
@@ -68,24 +72,15 @@ def median_row(name: str, runs: list[tuple[float, float, str]], load: float) -> 
 def fresh_venv(d: str) -> list[Row]:
     """The wheel of this checkout in a new venv with an empty home: its first synth and its
     second."""
-    wheels = os.path.join(d, "wheels")
+    wheels = Path(d) / "wheels"
+    wheels.mkdir()
     load = os.getloadavg()[0]
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
-                    "--no-build-isolation", "--no-index", ROOT, "-w", wheels], check=True,
-                   cwd=d, env={k: v for k, v in os.environ.items() if k != "SCILTL_NO_AOT"})
+    whl = build_wheel(Path(ROOT), wheels,
+                      {k: v for k, v in os.environ.items() if k != "SCILTL_NO_AOT"})
     rows: list[Row] = [("pip wheel (the ahead-of-time build)", time.perf_counter() - t0,
                         float("nan"), load)]
-    (whl,) = [os.path.join(wheels, f) for f in os.listdir(wheels) if f.endswith(".whl")]
-    venv = os.path.join(d, "venv")
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", venv], check=True)
-    py = os.path.join(venv, "bin", "python")
-    site = subprocess.run([py, "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                          check=True, capture_output=True, text=True).stdout.strip()
-    with open(os.path.join(site, "deps.pth"), "w", encoding="utf-8") as f:
-        f.write(sysconfig.get_paths()["purelib"] + "\n")
-    subprocess.run([sys.executable, "-m", "pip", "--python", py, "install", "-q", "--no-index",
-                    whl], check=True)
+    py = str(venv_with(whl, Path(d) / "venv"))
     home = os.path.join(d, "home")
     os.makedirs(home)
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}

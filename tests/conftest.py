@@ -4,9 +4,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
-import subprocess
 import sys
-import sysconfig
 from pathlib import Path
 from types import ModuleType
 
@@ -29,25 +27,15 @@ def load_script(relpath: str, name: str) -> ModuleType:
 
 
 def wheel_in_fresh_venv(tmp_path: Path, env: dict[str, str]) -> tuple[Path, Path]:
-    """``pip wheel`` of the checkout (with ``env``: the build hook reads SCILTL_NO_AOT), then
-    ``pip install`` into a new venv under ``tmp_path`` whose dependencies come from this venv's
-    site-packages (a .pth line: offline; the editable sciltl's own .pth is not read there).
-    Returns the wheel and the new venv's python."""
+    """The checkout's wheel (built with ``env``: the build hook reads SCILTL_NO_AOT) in a new
+    venv under ``tmp_path`` (``sciltl.testing.wheel``). Returns the wheel and the venv's
+    python."""
+    from sciltl.testing.wheel import build_wheel, venv_with
+
     wheels = tmp_path / "wheels"
-    subprocess.run([sys.executable, "-m", "pip", "wheel", "-q", "--no-deps",
-                    "--no-build-isolation", "--no-index", str(ROOT), "-w", str(wheels)],
-                   check=True, cwd=tmp_path, env=env)
-    (whl,) = wheels.glob("sciltl-*.whl")
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True)
-    py = venv / "bin" / "python"
-    site = Path(subprocess.run([py, "-c", "import sysconfig; print(sysconfig.get_paths()"
-                                "['purelib'])"], check=True, capture_output=True,
-                               text=True).stdout.strip())
-    (site / "deps.pth").write_text(sysconfig.get_paths()["purelib"] + "\n")
-    subprocess.run([sys.executable, "-m", "pip", "--python", str(py), "install", "-q",
-                    "--no-index", str(whl)], check=True)
-    return whl, py
+    wheels.mkdir()
+    whl = build_wheel(ROOT, wheels, env)
+    return whl, venv_with(whl, tmp_path / "venv")
 
 
 def pytest_addoption(parser):

@@ -1,1 +1,2 @@
-"""Reference evaluators the tests compare the fast paths against."""
+"""Reference evaluators the tests compare the fast paths against, and helpers they share
+with the benchmarks."""

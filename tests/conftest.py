@@ -2,11 +2,14 @@
 material path."""
 from __future__ import annotations
 
+import contextlib
 import importlib.util
 import os
+import signal
 import sys
 from pathlib import Path
 from types import ModuleType
+from typing import Iterator
 
 import pytest
 
@@ -36,6 +39,22 @@ def wheel_in_fresh_venv(tmp_path: Path, env: dict[str, str]) -> tuple[Path, Path
     wheels.mkdir()
     whl = build_wheel(ROOT, wheels, env)
     return whl, venv_with(whl, tmp_path / "venv")
+
+
+@contextlib.contextmanager
+def sigint_as_at_a_terminal() -> Iterator[None]:
+    """While a test starts a program it will Ctrl-C: SIGINT handled, so that the program
+    starts with it at its default, as a terminal's foreground job does. A test run started in
+    the background of a non-interactive shell (``cmd &``) inherits SIGINT ignored (POSIX),
+    passes that on to what it starts, and its Ctrl-C would never arrive."""
+    old = signal.getsignal(signal.SIGINT)
+    if old == signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        if old == signal.SIG_IGN:
+            signal.signal(signal.SIGINT, old)
 
 
 def pytest_addoption(parser):

@@ -24,6 +24,7 @@ from pathlib import Path
 
 import pytest
 
+from conftest import sigint_as_at_a_terminal
 from drone_fixture import drone
 from sciltl.cli import main
 from sciltl.errors import SciltlError
@@ -254,11 +255,12 @@ def test_ctrl_c_on_a_dask_run_is_quiet(tmp_path):
     out_dir = tmp_path / "run"
     # Short episodes (5 steps), so the first is on disk soon after the cluster is up, and far
     # more of them than can finish before the signal lands, however loaded the machine.
-    p = subprocess.Popen([sys.executable, "-m", "sciltl.cli", "synth",
-                          str(EXAMPLES / "drone.sciltl"), "--runs", "1000000", "--sims", "200",
-                          "--horizon", "5", "--scheduler", "local:2", "--out", str(out_dir)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV,
-                         start_new_session=True)
+    with sigint_as_at_a_terminal():
+        p = subprocess.Popen([sys.executable, "-m", "sciltl.cli", "synth",
+                              str(EXAMPLES / "drone.sciltl"), "--runs", "1000000", "--sims", "200",
+                              "--horizon", "5", "--scheduler", "local:2", "--out", str(out_dir)],
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=ENV,
+                             start_new_session=True)
     # The cluster up and episodes running: the first one is on disk (at most 120 s).
     episodes = out_dir / "episodes.jsonl"
     deadline = time.monotonic() + 120

@@ -13,7 +13,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import EXAMPLES
+from conftest import EXAMPLES, sigint_as_at_a_terminal
 from sciltl.compiler.frontend import compile_file
 from sciltl.compiler.labeling import lower
 from sciltl.experiments.episodes import EpisodeResult
@@ -140,8 +140,9 @@ def test_sigint_partial_summary_exit_130_then_resume(tmp_path, reference, capsys
     # run that has already finished. Such a try says nothing either way: try again.
     for attempt in range(3):
         out = tmp_path / f"run{attempt}"
-        proc = subprocess.Popen(_cmd("--out", str(out), "--jobs", "2"), stdout=subprocess.PIPE,
-                                stderr=subprocess.PIPE, text=True)
+        with sigint_as_at_a_terminal():
+            proc = subprocess.Popen(_cmd("--out", str(out), "--jobs", "2"),
+                                    stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         _wait_lines(out / "episodes.jsonl", 2, proc)
         proc.send_signal(signal.SIGINT)
         stdout, stderr = proc.communicate(timeout=30)

@@ -311,11 +311,12 @@ def test_exact_ties_go_to_the_step_that_makes_progress():
 
 
 def test_a_guided_step_without_progress_steps_at_random(monkeypatch):
-    """twotargets: a searcher that has looked at its cell and found it empty gains almost
-    nothing by looking again (a move, exactly nothing), so the greedy lookahead step kept
-    looking where it stood. Below ``PROGRESS_TOL`` of expected progress the step is random:
-    from the prior, rollouts reach acceptance about twice as often (7.0% -> 12.7% here), and
-    with the rule turned off the rollouts are the old ones."""
+    """twotargets without its sensing potentials: a searcher that has looked at its cell and
+    found it empty gains almost nothing by looking again (a move, exactly nothing), so the
+    greedy lookahead step kept looking where it stood. Below ``PROGRESS_TOL`` of expected
+    progress the step is random: from the prior, rollouts reach acceptance more often (7.0%
+    -> 12.7% when it was measured), and with the rule turned off the rollouts are the old
+    ones. With the potentials, a move toward a cell still to be looked at is progress."""
     from pathlib import Path
 
     import sciltl.runtime.mcts.engine as engine
@@ -329,13 +330,77 @@ def test_a_guided_step_without_progress_steps_at_random(monkeypatch):
     cl = compile_labeling(lower(c.abstraction), m.n_states)
     x = initial_state(m, cl, c.dfa)
 
-    def share(tol: float) -> float:
+    def share(tol: float, sense: float = 0.0) -> float:
         monkeypatch.setattr(engine, "PROGRESS_TOL", tol)
+        monkeypatch.setattr(engine, "SENSE_WEIGHT", sense)
         e = MCTSEngine(m, cl, c.dfa, rollout="lookahead", seed=3)
         rng = np.random.default_rng(0)
         states = rng.choice(x.belief.idx, size=200, p=x.belief.p)
         return float(np.mean([e.rollout_mean(x.belief, x.q, int(s), 8, n=10) for s in states]))
 
-    on, off = share(engine.PROGRESS_TOL), share(-np.inf)
+    tol, sense = engine.PROGRESS_TOL, engine.SENSE_WEIGHT
+    on, off = share(tol), share(-np.inf)
     assert on > off + 0.03, (on, off)
     assert share(-np.inf) == off    # seeded: the same rollouts again
+    # With the sensing potentials the guidance itself moves on to the next cell: the
+    # rollouts reach acceptance about as often as the exact optimum does (V*_8 = 0.612)
+    assert share(tol, sense) > 0.55
+
+
+def _twotargets():
+    from pathlib import Path
+
+    from sciltl.compiler.frontend import compile_file
+    from sciltl.compiler.labeling import lower
+    path = Path(__file__).resolve().parents[1] / "bench" / "problems" / "twotargets.sciltl"
+    if not path.exists():
+        pytest.skip("bench/problems is not in this tree (an sdist)")
+    c = compile_file(str(path))
+    m = c.program.model
+    return c, m, compile_labeling(lower(c.abstraction), m.n_states)
+
+
+def test_sensing_potentials_lead_to_where_a_target_can_be_confirmed():
+    """twotargets: ``P(ta == k) > 0.9`` can only become true by looking at cell k (nothing
+    moves the target, and a look elsewhere that finds nothing confirms no cell). Its sensing
+    potential is 0.9^|pos - k| on the states where ta == k, 0 elsewhere; on tiger, where
+    listening tells the doors apart from anywhere, there is none (it would order nothing)."""
+    import sciltl.runtime.mcts.engine as engine
+    c, m, cl = _twotargets()
+    h = engine.heur_arrays(cl, c.dfa, m)
+    pos, ta, tb = (m.values[:, m.var_names.index(v)] for v in ("pos", "ta", "tb"))
+    a_atoms = [i for i in range(cl.n_atoms) if h.sense[i] > 0]
+    assert len(a_atoms) == 6                         # three cells for A, three for B
+    rows = {tuple(h.W[h.reach[i]]) for i in a_atoms}
+    for k in range(3):      # A in cell k; B in cell 3 + k (values index their domains)
+        for var, cell in ((ta, k), (tb, 3 + k)):
+            want = np.where(var == k, engine.REACH_GAMMA ** np.abs(pos - cell), 0.0)
+            assert tuple(want) in rows
+    mt, clt, dfat = _locate()
+    assert not (engine.heur_arrays(clt, dfat, mt).sense > 0).any()
+
+
+def test_potentials_count_only_what_the_steps_left_can_use():
+    """twotargets, seven steps in: A found in cell 1, cells 3 then... B not seen in cell 3,
+    two steps left. The exact solver says move right and look (0.429); looking at cell 3
+    again is worth 0.047. With two steps left the guided lookahead prefers `right` (cell 4
+    can still be looked at), with eight it may look again; and the guided rollouts from
+    there reach the exact optimum."""
+    from sciltl.api import solve_spec
+    from sciltl.runtime.product import step
+    c, m, cl = _twotargets()
+    A, O = m.actions.index, m.observations.index
+    hist = [("look", "empty"), ("left", "moved"), ("look", "seen"), ("right", "moved"),
+            ("right", "moved"), ("look", "empty")]
+    x = initial_state(m, cl, c.dfa)
+    for a, o in hist:
+        x = step(m, cl, c.dfa, x, A(a), O(o))
+    q_star = solve_spec(c, 8).policy.action_values([(A(a), O(o)) for a, o in hist])
+    assert q_star[A("right")] == pytest.approx(3 / 7, abs=1e-9)
+    e = MCTSEngine(m, cl, c.dfa, depth=8, rollout="lookahead", init="lookahead2", seed=0)
+    assert int(np.argmax(e.lookahead(x.belief, x.q, dmax=2))) == A("right")
+    assert int(np.argmax(e.lookahead(x.belief, x.q, dmax=8))) == A("look")
+    runs = 2000
+    got = sum(float(p) * e.rollout_mean(x.belief, x.q, int(s), 2, n=runs)
+              for s, p in zip(x.belief.idx, x.belief.p))
+    assert abs(got - q_star[A("right")]) < 4 * np.sqrt(0.25 / runs), got

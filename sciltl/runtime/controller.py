@@ -74,8 +74,8 @@ class Controller:
             mcts.MCTSEngine(model, self.cl, dfa, **opts) if threads == 1
             else ParallelEngine(model, self.cl, dfa, threads=int(threads), **opts))
         self._x: ProductState = initial_state(model, self.cl, dfa)
-        self.engine.reset(self._x.belief, self._x.q)
         self.steps = 0
+        self.engine.reset(self._x.belief, self._x.q, self.search_depth)
         self.history: list[tuple[int, int]] = []
         self._value = 0.0
         self._searched = False
@@ -173,7 +173,8 @@ class Controller:
         self.steps += 1
         self.history.append((a, o))
         if not self.done:
-            self.engine.advance(a, o, self._x.belief, self._x.q, self.settings.reuse)
+            self.engine.advance(a, o, self._x.belief, self._x.q, self.settings.reuse,
+                                self.search_depth)
         return self.status
 
     # -- display -----------------------------------------------------------------------------

@@ -278,12 +278,18 @@ def marginal_max_groups(cl: CompiledLabeling) -> list[list[int]]:
 
 
 REACH_GAMMA = 0.9            # a reach atom's potential: this factor per step from its set
-# A guided rollout step whose best action is expected to raise the belief's soft value by less
+# A guided rollout step whose best action is expected to change the belief's soft value by less
 # than this takes a uniformly random action instead: the guidance says nothing there (on
 # twotargets each further look at a cell found empty gains a tenth of the last one, 9.4e-3,
 # 9.7e-4, 9.7e-5, and a move 0), and a random step explores where the greedy one would stay
 # (docs/quality.md, sixth round; 1e-3 lost probe).
 PROGRESS_TOL = 3e-4
+# A false sensing atom's fuzzy truth is at least this times its set's mass where an action can
+# confirm it (times REACH_GAMMA per step from there), at most 0.5: on twotargets, at 0.25 a
+# look again at a cell found empty (a 4% chance to finish now) still beat the move on to the
+# next cell with two steps left (exact: 0.047 against 0.429); 0 turns the potentials off.
+SENSE_WEIGHT = 1.0
+SENSE_TOL = 1e-9             # observation rows closer than this tell nothing apart
 REACH_MAX_ENTRIES = 1 << 22  # R·S of the potentials (32 MiB), at most: atoms past it get none
 REACH_MAX_EDGES = 1 << 24    # transitions walked by all the atoms' searches together, at most
 
@@ -339,6 +345,118 @@ def reach_potentials(model: Model, cl: CompiledLabeling,
     return rows, (np.stack(W) if W else np.zeros((0, S)))
 
 
+def _group_ids(values: np.ndarray, cols: list[int]) -> np.ndarray:
+    """Per state, the index of its record restricted to the variables ``cols`` (one id per
+    distinct restricted record; all 0 for no column)."""
+    if not cols:
+        return np.zeros(values.shape[0], np.int64)
+    return np.unique(values[:, cols], axis=0, return_inverse=True)[1].reshape(-1)
+
+
+def _varies(gid: np.ndarray, member: np.ndarray) -> bool:
+    """Whether some group of ``gid`` holds both members and non-members."""
+    n = np.bincount(gid)
+    k = np.bincount(gid, weights=member.astype(np.float64), minlength=len(n))
+    return bool(np.any((k > 0) & (k < n)))
+
+
+def _sensing_states(model: Model, member: np.ndarray, cols: list[int]) -> np.ndarray | None:
+    """The states of the set ``member`` from which one action can confirm it: some successor
+    ``s2`` (in the set) of an action ``a`` whose observation row ``O[a, s2]`` differs from
+    that of *every* state outside the set that agrees with ``s2`` on the variables outside
+    ``cols`` (the atom's variables), so that what it sees there tells it from each
+    alternative. Differing from some alternative is not enough: a look at a cell found empty
+    tells the targets behind it from the one in it, again and again. None when the pairs to
+    compare are past ``REACH_MAX_EDGES``."""
+    S = model.n_states
+    others = [v for v in range(model.values.shape[1]) if v not in cols]
+    gid = _group_ids(model.values, others)
+    G = int(gid.max()) + 1
+    mem = np.flatnonzero(member)
+    opp = np.flatnonzero(~member)
+    opp = opp[np.argsort(gid[opp], kind="stable")]
+    co = np.bincount(gid[opp], minlength=G)
+    ostart = np.concatenate([[0], np.cumsum(co)])[:-1]
+    per = co[gid[mem]]                      # the alternatives of each member
+    npairs = int(per.sum())
+    if npairs * max(model.n_obs, 1) * model.n_actions > REACH_MAX_EDGES:
+        return None                         # checked before the pairs are built
+    keep = per > 0
+    mem, per = mem[keep], per[keep]
+    out = np.zeros(S, np.bool_)
+    if not len(mem):
+        return out
+    pm = np.repeat(mem, per)
+    first = np.concatenate([[0], np.cumsum(per)])[:-1]
+    po = opp[np.repeat(ostart[gid[mem]] - first, per) + np.arange(npairs)]
+    for a in range(model.n_actions):
+        Oa = model.O[a]
+        differ = np.any(np.abs(Oa[pm] - Oa[po]) > SENSE_TOL, axis=1)
+        disc = np.zeros(S, np.bool_)
+        disc[mem] = np.logical_and.reduceat(differ, first)
+        if not disc.any():
+            continue
+        ptr = model.T_indptr[a]
+        src = np.repeat(np.arange(S), np.diff(ptr))
+        dst = np.asarray(model.T_indices[a], np.int64)
+        hit = disc[dst] & (np.asarray(model.T_probs[a]) > 0) & member[src]
+        out[src[hit]] = True
+    return out
+
+
+def sense_potentials(model: Model, cl: CompiledLabeling, atoms: list[int],
+                     taken: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """The sensing potentials of ``atoms`` (``P(set) > c`` atoms whose set nothing moves
+    into, and the members of marginal groups): per atom ``REACH_GAMMA^d(s)``, ``d`` the
+    fewest steps from ``s``, a state of the set, to one where some action confirms it
+    (``_sensing_states``), 0 outside the set. A belief's mass there raises the atom's fuzzy
+    truth (``SENSE_WEIGHT``, ``kernels._soft_value``): on twotargets, once A is found, the
+    cells where B can be seen are two moves away and no single step changes what the belief
+    knows, so nothing else points a rollout there. A row that is 1 on the whole set
+    (confirmed from anywhere, as on the drone and rocks) or 0 orders no two beliefs and is
+    left out.
+    ``taken``: rows of ``REACH_MAX_ENTRIES`` the reach potentials already use. Returns
+    ``(row per atom or -1, W)``."""
+    S = cl.n_states
+    rows = np.full(max(cl.n_atoms, 1), -1, np.int64)
+    W: list[np.ndarray] = []
+    if not atoms or not SENSE_WEIGHT > 0.0:
+        return rows, np.zeros((0, S))
+    per = model.n_actions * S * max(model.n_obs, 1)      # one atom's pass over O
+    edges = sum(len(ix) for ix in model.T_indices)
+    if per > REACH_MAX_EDGES or edges > REACH_MAX_EDGES:
+        return rows, np.zeros((0, S))    # checked before any array of the search is built
+    members = _entries_by_atom(cl)
+    owner = _entry_states(cl)
+    nv = model.values.shape[1]
+    ids = [_group_ids(model.values, [u for u in range(nv) if u != v]) for v in range(nv)]
+    grouped = _transitions(model)
+    found: dict[tuple, int] = {}        # (variables, set) -> its row (-1: none)
+    work = 0
+    for i in atoms:
+        if len(members[i]) == 0 or not np.all(cl.inv_coef[members[i]] == 1.0):
+            continue
+        member = np.zeros(S, np.bool_)
+        member[owner[members[i]]] = True
+        cols = [v for v in range(nv) if _varies(ids[v], member)]
+        if not cols:
+            continue
+        key = (tuple(cols), member.tobytes())
+        if key not in found:
+            if (taken + len(W) + 1) * S > REACH_MAX_ENTRIES or work + per + edges > REACH_MAX_EDGES:
+                break
+            work += per + edges
+            Y = _sensing_states(model, member, cols)
+            found[key] = -1
+            if Y is not None and Y.any():
+                d = np.where(member, steps_back(grouped, Y), -1)
+                if np.any(d > 0):       # else every member can be confirmed where it is
+                    found[key] = len(W)
+                    W.append(np.where(d >= 0, REACH_GAMMA ** np.maximum(d, 0), 0.0))
+        rows[i] = found[key]
+    return rows, (np.stack(W) if W else np.zeros((0, S)))
+
+
 def heur_arrays(cl: CompiledLabeling, dfa: DFA, model: Model | None = None) -> HeurArrays:
     """What the spec-guided heuristic reads: each DFA state's good letters (those that lower
     its distance to acceptance), each atom's range of values, and (given the ``model``) the
@@ -385,8 +503,16 @@ def heur_arrays(cl: CompiledLabeling, dfa: DFA, model: Model | None = None) -> H
             lo[i], hi[i], lg[i] = 1.0 / len(grp), 1.0, True
             grouped.add(i)
     c = np.asarray(cl.atom_c, np.float64) if na else np.zeros(1)
+    sense = np.zeros(max(na, 1))
     if model is not None:
         reach, W = reach_potentials(model, cl, grouped)
+        plain = [i for i in range(na) if reach[i] < 0 and int(cl.atom_kind[i]) == 0
+                 and int(cl.atom_op[i]) <= 1 and float(cl.atom_c[i]) > 0.0]
+        srows, SW = sense_potentials(model, cl, plain, W.shape[0])
+        got = srows >= 0
+        reach = np.where(got, srows + W.shape[0], reach)
+        sense[got] = SENSE_WEIGHT
+        W = np.concatenate([W, SW]) if SW.shape[0] else W
     else:
         reach, W = np.full(max(na, 1), -1, np.int64), np.zeros((0, cl.n_states))
 
@@ -395,7 +521,7 @@ def heur_arrays(cl: CompiledLabeling, dfa: DFA, model: Model | None = None) -> H
     return _fit(HeurArrays(good_ptr=ptr, good_let=np.asarray(lets, np.int64).reshape(-1),
                       dmax=int(finite.max()) if finite.size else 0, atom_lo=lo, atom_hi=hi,
                       atom_log=lg, g_lo=g(lo), g_c=g(c), g_hi=g(hi), reach=reach, W=W,
-                      progress=float(PROGRESS_TOL)))
+                      sense=sense, gamma=float(REACH_GAMMA), progress=float(PROGRESS_TOL)))
 
 
 def _scratch(S: int, A: int, cl: CompiledLabeling, Z: int) -> Scratch:
@@ -488,6 +614,7 @@ class MCTSEngine:
             else compile_labeling(labeling, model.n_states)
         self.dfa = dfa
         self.depth = int(depth)
+        self._dmax = self.depth      # the depth of the searches the root is for (reset)
         self.c = float(c)
         self.rollout = rollout
         self.greedy_eps = float(greedy_eps)
@@ -525,21 +652,27 @@ class MCTSEngine:
         self._prior_N = np.zeros(self.A, np.int64)
 
     # -- the tree ----------------------------------------------------------------------------
-    def reset(self, belief: SparseBelief, q: int) -> None:
-        """A fresh tree whose root is the product state ``(belief, q)``."""
+    def reset(self, belief: SparseBelief, q: int, dmax: int | None = None) -> None:
+        """A fresh tree whose root is the product state ``(belief, q)``, for searches of depth
+        ``dmax`` (default ``depth``: the root's prior counts the steps the search has)."""
+        self._dmax = self._depth_for(dmax)
         n = belief.support_size
         if self._cap_pool < n + self.S:
             self._cap_pool = 2 * (n + self.S)
             self._tree = _tree(self._cap_nodes, self._cap_pool, self.A)
         self._tree.pool_idx[:n] = belief.idx
         self._tree.pool_p[:n] = belief.p
-        _new_root(int(q), n, self._init_code, self.n_init, self._model, self._lab, self._dfa,
-                  self._heur, self._scr, self._tree)
+        _new_root(int(q), n, self._init_code, self.n_init, self._dmax, self._model, self._lab,
+                  self._dfa, self._heur, self._scr, self._tree)
         if self._hook is not None:
             self._apply_hook(0)
         self._prior_N = self._tree.act_N[:self.A].copy()
 
-    def advance(self, a: int, o: int, belief: SparseBelief, q: int, reuse: bool) -> bool:
+    def _depth_for(self, dmax: int | None) -> int:
+        return self.depth if dmax is None else max(1, min(int(dmax), self.depth))
+
+    def advance(self, a: int, o: int, belief: SparseBelief, q: int, reuse: bool,
+                dmax: int | None = None) -> bool:
         """Move the root to the real successor ``(belief, q)`` reached by ``(a, o)``.
 
         With ``reuse`` the subtree under the matching child is kept (when it exists and its DFA
@@ -555,8 +688,9 @@ class MCTSEngine:
                 # The kept root's pseudo-visits: the built-in prior's (a hook's are not kept).
                 ok = self._tree.act_ok[:self.A] == 1
                 self._prior_N = np.where(ok & (self._init_code >= 1), self.n_init, 0)
+                self._dmax = self._depth_for(dmax)
                 return True
-        self.reset(belief, q)
+        self.reset(belief, q, dmax)
         return False
 
     def _find_child(self, node: int, a: int, o: int) -> int:
@@ -601,7 +735,8 @@ class MCTSEngine:
         time budget makes the count, hence the run, depend on the machine."""
         if sims is None and time_budget is None:
             raise ValueError("give a number of simulations or a time budget")
-        dm = self.depth if dmax is None else max(1, min(int(dmax), self.depth))
+        dm = self._depth_for(dmax)
+        self._dmax = dm
         done = 0
         wins0 = int(self._tree.fill[2])
         t0 = time.perf_counter()
@@ -668,22 +803,26 @@ class MCTSEngine:
                         self._scr, self._rng)
         return float(tot) / n
 
-    def lookahead(self, belief: SparseBelief, q: int, steps: int = 1) -> np.ndarray:
-        """The built-in prior at ``(belief, q)``: per action the expected spec-guided value one
+    def lookahead(self, belief: SparseBelief, q: int, steps: int = 1,
+                  dmax: int | None = None) -> np.ndarray:
+        """The built-in prior at ``(belief, q)`` for a search of depth ``dmax`` (default
+        ``depth``): per action the expected spec-guided value one
         step ahead (-1 for an action not allowed); with ``steps=2`` the two-step value that
         ``init="lookahead2"`` gives a root (1 at acceptance after the action, 0 at the trap,
         else the best one-step value of the posterior's allowed actions)."""
         if steps not in (1, 2):
             raise ValueError(f"lookahead steps must be 1 or 2, not {steps!r}")
         idx = belief.idx.astype(np.int32)
+        left = self._depth_for(dmax) - 1
         if self._model.has_avail:
             _allowed(idx, 0, belief.support_size, self._model.avail, True, self._scr.ok)
         if steps == 2:
             return _lookahead2(idx, belief.p.copy(), np.int64(0), belief.support_size, int(q),
                                self._model, self._lab, self._dfa, self._heur, self._scr,
-                               np.empty(self.A))
+                               np.empty(self.A), left)
         return _lookahead(idx, belief.p.copy(), 0, belief.support_size, 1.0, int(q),
-                          self._model, self._lab, self._dfa, self._heur, self._scr).copy()
+                          self._model, self._lab, self._dfa, self._heur, self._scr,
+                          left).copy()
 
     # -- results -----------------------------------------------------------------------------
     @property
@@ -741,7 +880,7 @@ class MCTSEngine:
         if self._model.has_avail:
             _allowed(t.pool_idx, boff, n, self._model.avail, True, self._scr.ok)
         return _lookahead(t.pool_idx, t.pool_p, boff, n, 1.0, int(t.node_q[0]), self._model,
-                          self._lab, self._dfa, self._heur, self._scr).copy()
+                          self._lab, self._dfa, self._heur, self._scr, self._dmax - 1).copy()
 
     @staticmethod
     def _best(n: np.ndarray, v: np.ndarray, ok: np.ndarray,

@@ -152,7 +152,11 @@ class HeurArrays(NamedTuple):
     g_hi: np.ndarray
     reach: np.ndarray       # int64 (atoms,): the atom's row of W, -1 for none
     W: np.ndarray           # float64 (R, S): per reach atom, REACH_GAMMA^(steps from s to
-    #                         its set); R may be 0
+    #                         its set); per sensing atom, the same to where it can be
+    #                         confirmed, on its set's states (0 elsewhere); R may be 0
+    sense: np.ndarray       # float64 (atoms,): > 0 where the row of W is a sensing
+    #                         potential: the weight of the mass it reads (engine.SENSE_WEIGHT)
+    gamma: float            # W's factor per step (engine.REACH_GAMMA)
     progress: float         # a guided rollout step whose best action raises the soft value
     #                         by less steps at random (engine.PROGRESS_TOL)
 
@@ -687,7 +691,10 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
     like ``‖b‖∞ > c``, or a group of atoms that is a max over a marginal, on a log scale:
     the min-entropy still missing, which prefers splitting the suspects evenly; a false
     reach atom ``P(set) > c`` reads its reach potential ``scr.vr`` where that is larger:
-    the mass near the set, discounted per step, ``engine.reach_potentials``); propositions
+    the mass near the set, discounted per step, ``engine.reach_potentials``; a false
+    sensing atom's fuzzy truth is at least its weight times ``scr.vr``, the set's mass where
+    an action can confirm it, discounted per step from there, ``engine.sense_potentials``,
+    at most 0.5); propositions
     combine them by mean (``and``), max (``or``) and 1-x (``not``); ``phi`` is the
     best mean agreement of the propositions with one of ``q``'s good letters, where a
     proposition that already has the letter's truth agrees fully (a margin pushed past its
@@ -711,12 +718,19 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
     gc = heur.g_c
     lg = heur.atom_log
     reach = heur.reach
+    sense = heur.sense
     vr = scr.vr
     na = atom_op.shape[0]
     for i in range(na):
         v = val[i]
+        sensed = 0.0
         if reach[i] >= 0 and not truth[i]:
-            v = max(v, vr[i])   # mass a few steps from the set counts, discounted
+            if sense[i] > 0.0:
+                # the set's mass where it can be confirmed (a few steps from there,
+                # discounted), times the weight: a fuzzy truth it can reach by looking there
+                sensed = min(0.5, sense[i] * vr[i])
+            else:
+                v = max(v, vr[i])   # mass a few steps from the set counts, discounted
         if lg[i]:
             v = math.log(max(v, 1e-300))
         c = gc[i]
@@ -728,7 +742,7 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
                 tau[i] = 0.5 + 0.5 * _partial(v, c, lo[i])
         else:
             if up:
-                tau[i] = 0.5 * _partial(v, lo[i], c)
+                tau[i] = max(0.5 * _partial(v, lo[i], c), sensed)
             else:
                 tau[i] = 0.5 * _partial(v, hi[i], c)
     P = mu.shape[0]
@@ -740,6 +754,7 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
         prog_arg = lab.prog_arg
         prop_start = lab.prop_start
         fs = scr.fstack
+        bs = scr.stack      # the operands' truths (free again: _letter has run)
         for p in range(P):
             sp = 0
             for k in range(prop_start[p], prop_start[p + 1]):
@@ -747,28 +762,41 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
                 arg = prog_arg[k]
                 if op == 0:
                     fs[sp] = tau[arg]
+                    bs[sp] = truth[arg]
                     sp += 1
                 elif op == 1:
                     fs[sp] = 1.0 if arg != 0 else 0.0
+                    bs[sp] = arg != 0
                     sp += 1
                 elif op == 2:
                     fs[sp - 1] = 1.0 - fs[sp - 1]
+                    bs[sp - 1] = not bs[sp - 1]
                 elif op == 3:
                     # `and`: the mean of its operands, not their min: with the min, progress
                     # on one operand counts for nothing until every other has some
-                    # (`found_a & found_b`: looking for A was worth nothing before B)
+                    # (`found_a & found_b`: looking for A was worth nothing before B). While
+                    # it is false, an operand that holds counts 1: pushing its margin further
+                    # brings the conjunction no closer (twotargets, A found: looking again
+                    # where A had been ruled out beat moving on toward B)
+                    allt = True
+                    for j in range(sp - arg, sp):
+                        allt = allt and bs[j]
                     x = 0.0
                     for j in range(sp - arg, sp):
-                        x += fs[j]
+                        x += fs[j] if allt or not bs[j] else 1.0
                     sp -= arg
                     fs[sp] = x / arg
+                    bs[sp] = allt
                     sp += 1
                 else:
                     x = fs[sp - arg]
+                    anyt = bs[sp - arg]
                     for j in range(sp - arg + 1, sp):
                         x = max(x, fs[j])
+                        anyt = anyt or bs[j]
                     sp -= arg
                     fs[sp] = x
+                    bs[sp] = anyt
                     sp += 1
             mu[p] = fs[0]
     # A did(...) proposition of the next letter is the next action's to set, not the
@@ -793,12 +821,17 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
 
 
 @njit(cache=True)
-def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
+def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr, left):
     """One-step lookahead on the exact belief: ``scr.la[a]`` = the expectation, over the
     observation, of ``_soft_value`` of the posterior after ``a`` (-1 for an action not
     allowed, per ``scr.ok`` when the model restricts actions). The prediction is scattered
     once per action and read back once per observation (without clearing it in between);
-    each posterior's reach potentials (``heur.W``) are summed over its support."""
+    each posterior's potentials (``heur.W``) are summed over its support, counting only the
+    mass that can still use them in the ``left`` steps after the action: a reach atom's mass
+    at most ``left`` steps from its set, a sensing atom's at most ``left - 1`` steps from
+    where it can be sensed (a look that cannot come before the deadline is worth nothing:
+    on twotargets, with two steps left, the rollout looked again at the cell it had found
+    empty instead of moving on to the next one)."""
     T_ptr = model.T_ptr
     T_idx = model.T_idx
     T_p = model.T_p
@@ -821,6 +854,10 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
     na = reach.shape[0]
     A = ok.shape[0]
     Z = Ot.shape[1]
+    sense = heur.sense
+    # W = gamma^d: d <= k iff W >= gamma^k (less a rounding margin); 2 counts nothing
+    thr_r = heur.gamma ** left * (1.0 - 1e-9) if left >= 0 else 2.0
+    thr_s = heur.gamma ** (left - 1) * (1.0 - 1e-9) if left >= 1 else 2.0
     for a in range(A):
         if has_avail and ok[a] == 0:
             la[a] = -1.0
@@ -874,9 +911,12 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
                 for i in range(na):
                     r = reach[i]
                     if r >= 0:
+                        thr = thr_s if sense[i] > 0.0 else thr_r
                         x = 0.0
                         for k in range(n):
-                            x += pp[k] * W[r, pidx[k]]
+                            w = W[r, pidx[k]]
+                            if w >= thr:
+                                x += pp[k] * w
                         vr[i] = x / tot
             x = _soft_value(delta[q, m], m, n, lab, dfa, heur, scr)
             sv[a * Z + o] = x
@@ -889,13 +929,14 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr):
 
 
 @njit(cache=True)
-def _lookahead2(bidx, bp, boff, blen, q, model, lab, dfa, heur, scr, out):
+def _lookahead2(bidx, bp, boff, blen, q, model, lab, dfa, heur, scr, out, left):
     """Two-step lookahead on the exact (normalized) belief: ``out[a]`` = the expectation,
     over the observation, of the value of the posterior after ``a``: 1 at acceptance, 0 at
     the trap, else the best ``_lookahead`` value of its allowed actions (-1 for ``a`` not
     allowed). ``(A·Z)²`` posteriors: for a root, once per decision, not for every node. It
     sees what one step cannot: a test whose answer makes the next treatment right, a move
-    that makes the next measurement sharper. Leaves ``scr.ok`` as it found it."""
+    that makes the next measurement sharper. ``left``: the steps after ``a`` (``_lookahead``'s).
+    Leaves ``scr.ok`` as it found it."""
     has_avail = model.has_avail
     avail = model.avail
     accepting = dfa.accepting
@@ -933,7 +974,8 @@ def _lookahead2(bidx, bp, boff, blen, q, model, lab, dfa, heur, scr, out):
                 if has_avail:
                     nok = _allowed(rb_idx, zero, n, avail, has_avail, ok)
                 if nok > 0:
-                    la = _lookahead(rb_idx, rb_p, zero, n, 1.0, q2, model, lab, dfa, heur, scr)
+                    la = _lookahead(rb_idx, rb_p, zero, n, 1.0, q2, model, lab, dfa, heur, scr,
+                                    left - 1)
                     for b in range(A):
                         if not has_avail or ok[b] == 1:
                             v = max(v, la[b])
@@ -979,8 +1021,9 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fres
     with probability ``1 - geps``, uniform otherwise; ``2`` the best one-step lookahead
     (``_pick_lookahead``) with probability ``1 - geps``, uniform otherwise, for the first
     ``lsteps`` steps of the rollout, uniform after them; a guided step whose best action is
-    expected to raise the soft value of the current belief (the one its last lookahead gave
-    for the posterior it reached) by less than ``heur.progress`` is uniform too.
+    expected to change the soft value of the current belief (the one its last lookahead gave
+    for the posterior it reached) by less than ``heur.progress`` is uniform too (a fall in
+    value is guidance: the steps left no longer allow what the potentials counted on).
 
     The rollout's beliefs stay unnormalized (the update's total is carried along and folded
     into the next update, once per support state), and their labels come from the update's
@@ -1031,12 +1074,13 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fres
             if fresh:
                 la = scr.la
             else:
-                la = _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr)
+                la = _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr,
+                                dmax - depth - 1)
             looked = True
             a = _pick_lookahead(la, ok, has_avail, st)
             # no action expected to move the spec-guided value: the guidance has nothing to
             # say here, and a step at random explores where looking again would not
-            stay = la[a] - cur < heur.progress
+            stay = abs(la[a] - cur) < heur.progress
         if stay:
             a = _randint(st, nok)
             if has_avail:
@@ -1110,14 +1154,15 @@ def _status(q, n, accepting, trap):
 
 
 @njit(cache=True)
-def _init_node(node, n_init, model, lab, dfa, heur, scr, tree):
+def _init_node(node, n_init, left, model, lab, dfa, heur, scr, tree):
     """The built-in node initialisation ⟨V̂_init, N_init⟩: every allowed action of ``node``
     (``scr.ok``, when the model restricts actions) starts with ``n_init`` pseudo-visits of
-    value ``_lookahead`` (the expected spec-guided value one step ahead)."""
+    value ``_lookahead`` (the expected spec-guided value one step ahead; ``left``: the steps
+    the search has after the node's action)."""
     A = scr.ok.shape[0]
     la = _lookahead(tree.pool_idx, tree.pool_p, tree.node_boff[node],
                     np.int64(tree.node_blen[node]), 1.0,
-                    tree.node_q[node], model, lab, dfa, heur, scr)
+                    tree.node_q[node], model, lab, dfa, heur, scr, left)
     act_N = tree.act_N
     act_V = tree.act_V
     act_ok = tree.act_ok
@@ -1130,9 +1175,10 @@ def _init_node(node, n_init, model, lab, dfa, heur, scr, tree):
 
 
 @njit(cache=True)
-def _new_root(q, n, init, n_init, model, lab, dfa, heur, scr, tree):
+def _new_root(q, n, init, n_init, dmax, model, lab, dfa, heur, scr, tree):
     """Node 0 of an empty tree, whose belief the caller has written at the start of the pool;
-    with ``init`` 1, its actions get the built-in prior (``_init_node``)."""
+    with ``init`` 1, its actions get the built-in prior (``_init_node``), for a search of
+    depth ``dmax``."""
     avail = model.avail
     has_avail = model.has_avail
     accepting = dfa.accepting
@@ -1166,11 +1212,11 @@ def _new_root(q, n, init, n_init, model, lab, dfa, heur, scr, tree):
         for b in range(A):
             act_ok[b] = ok[b]
     if init >= 1 and node_status[0] == ST_RUNNING:
-        _init_node(np.int64(0), n_init, model, lab, dfa, heur, scr, tree)
+        _init_node(np.int64(0), n_init, dmax - 1, model, lab, dfa, heur, scr, tree)
         if init == 2:
             # the root's prior looks two steps ahead: its pseudo-visits keep their count
             la2 = _lookahead2(pool_idx, tree.pool_p, np.int64(0), n, q, model, lab, dfa, heur,
-                              scr, np.empty(A))
+                              scr, np.empty(A), dmax - 1)
             for b in range(A):
                 if act_ok[b] == 1:
                     act_V[b] = la2[b]
@@ -1326,7 +1372,8 @@ def _search(n_sims, dmax, c, policy, geps, lsteps, init, n_init, model, lab, dfa
                 # belief: computed once (a quarter of the default search's lookaheads)
                 fresh = init >= 1
                 if fresh:
-                    _init_node(child, n_init, model, lab, dfa, heur, scr, tree)
+                    _init_node(child, n_init, dmax - depth - 1, model, lab, dfa, heur, scr,
+                               tree)
                 R = _rollout(s2, pool_idx, pool_p, boff, n, q, depth, dmax, policy, geps, lsteps,
                              fresh, model, lab, dfa, heur, scr, st)
             break

@@ -97,14 +97,15 @@ class ParallelEngine:
             pool.shutdown(wait=False)
 
     # -- the trees -------------------------------------------------------------------------
-    def reset(self, belief: SparseBelief, q: int) -> None:
-        """Fresh trees at the product state ``(belief, q)``."""
+    def reset(self, belief: SparseBelief, q: int, dmax: int | None = None) -> None:
+        """Fresh trees at the product state ``(belief, q)`` (``MCTSEngine.reset``)."""
         for e in self.engines:
-            e.reset(belief, q)
+            e.reset(belief, q, dmax)
 
-    def advance(self, a: int, o: int, belief: SparseBelief, q: int, reuse: bool) -> bool:
+    def advance(self, a: int, o: int, belief: SparseBelief, q: int, reuse: bool,
+                dmax: int | None = None) -> bool:
         """Move every tree's root (``MCTSEngine.advance``); whether all kept a subtree."""
-        kept = [e.advance(a, o, belief, q, reuse) for e in self.engines]
+        kept = [e.advance(a, o, belief, q, reuse, dmax) for e in self.engines]
         return all(kept)
 
     # -- search ----------------------------------------------------------------------------

@@ -404,3 +404,23 @@ def test_potentials_count_only_what_the_steps_left_can_use():
     got = sum(float(p) * e.rollout_mean(x.belief, x.q, int(s), 2, n=runs)
               for s, p in zip(x.belief.idx, x.belief.p))
     assert abs(got - q_star[A("right")]) < 4 * np.sqrt(0.25 / runs), got
+
+
+def test_sensing_potentials_keep_to_their_budget(monkeypatch):
+    """The work of the sensing potentials (per atom its set and variables, per new set a
+    pass over the observations and the edges) is checked against REACH_MAX_EDGES before it is
+    spent: with room for less than one atom there are none, with the default all six."""
+    import sciltl.runtime.mcts.engine as engine
+    c, m, cl = _twotargets()
+    atoms = list(range(cl.n_atoms))
+    rows, W = engine.sense_potentials(m, cl, atoms)
+    assert (rows >= 0).sum() == 6 and W.shape == (6, m.n_states)
+    monkeypatch.setattr(engine, "REACH_MAX_EDGES", m.n_states)
+    rows, W = engine.sense_potentials(m, cl, atoms)
+    assert (rows < 0).all() and W.shape == (0, m.n_states)
+    monkeypatch.setattr(engine, "REACH_MAX_ENTRIES", 2 * m.n_states)   # two rows' worth
+    monkeypatch.setattr(engine, "REACH_MAX_EDGES", 1 << 24)
+    rows, W = engine.sense_potentials(m, cl, atoms)
+    assert (rows >= 0).sum() == 2 and W.shape == (2, m.n_states)
+    monkeypatch.setattr(engine, "SENSE_WEIGHT", 0.0)                   # off: none at all
+    assert (engine.sense_potentials(m, cl, atoms)[0] < 0).all()

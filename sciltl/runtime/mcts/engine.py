@@ -434,6 +434,11 @@ def sense_potentials(model: Model, cl: CompiledLabeling, atoms: list[int],
     found: dict[tuple, int] = {}        # (variables, set) -> its row (-1: none)
     work = 0
     for i in atoms:
+        # every atom's set and its variables cost S per variable (a quantifier can make
+        # thousands of atoms), each new (variables, set) a pass over O and the edges
+        if work + S * (nv + 1) > REACH_MAX_EDGES:
+            break
+        work += S * (nv + 1)
         if len(members[i]) == 0 or not np.all(cl.inv_coef[members[i]] == 1.0):
             continue
         member = np.zeros(S, np.bool_)

@@ -424,3 +424,28 @@ def test_sensing_potentials_keep_to_their_budget(monkeypatch):
     assert (rows >= 0).sum() == 2 and W.shape == (2, m.n_states)
     monkeypatch.setattr(engine, "SENSE_WEIGHT", 0.0)                   # off: none at all
     assert (engine.sense_potentials(m, cl, atoms)[0] < 0).all()
+
+
+def test_a_set_that_can_be_entered_gets_no_sensing_potential_unless_grouped():
+    """States 0 → 1 → 2 (`go`); `look` tells state 2 from the others. ``P(s ∈ {1, 2}) > 0.9``
+    can be confirmed from state 2 only, one step from state 1: its sensing row would be
+    (0, 0.9, 1). But its set can be entered (from 0), so unless it is a marginal group's
+    member (which the reach potentials pass over) it is left to the reach potentials, even
+    when their budget gave it none."""
+    import sciltl.runtime.mcts.engine as engine
+    from drone_fixture import dense_model
+    from sciltl.core.labels import LinearAtom
+    T = np.zeros((2, 3, 3))
+    T[0] = [[0, 1, 0], [0, 0, 1], [0, 0, 1]]           # go
+    T[1] = np.eye(3)                                    # look
+    O = np.zeros((2, 3, 2))
+    O[0, :, 0] = 1.0
+    O[1] = [[1, 0], [1, 0], [0, 1]]
+    m = dense_model(T, O, np.array([1.0, 0.0, 0.0]))
+    lab = Labeling([LinearAtom(np.array([1, 2], np.int64), np.ones(2), ">", 0.9)],
+                   [("atom", 0)], ["p"])
+    cl = compile_labeling(lab, 3)
+    rows, W = engine.sense_potentials(m, cl, [0])
+    assert np.allclose(W[rows[0]], [0.0, engine.REACH_GAMMA, 1.0])
+    rows, W = engine.sense_potentials(m, cl, [0], closed=frozenset([0]))
+    assert rows[0] == -1 and W.shape == (0, 3)

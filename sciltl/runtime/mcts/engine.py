@@ -405,7 +405,8 @@ def _sensing_states(model: Model, member: np.ndarray, cols: list[int]) -> np.nda
 
 
 def sense_potentials(model: Model, cl: CompiledLabeling, atoms: list[int],
-                     taken: int = 0) -> tuple[np.ndarray, np.ndarray]:
+                     taken: int = 0, closed: frozenset[int] = frozenset()
+                     ) -> tuple[np.ndarray, np.ndarray]:
     """The sensing potentials of ``atoms`` (``P(set) > c`` atoms whose set nothing moves
     into, and the members of marginal groups): per atom ``REACH_GAMMA^d(s)``, ``d`` the
     fewest steps from ``s``, a state of the set, to one where some action confirms it
@@ -415,7 +416,9 @@ def sense_potentials(model: Model, cl: CompiledLabeling, atoms: list[int],
     knows, so nothing else points a rollout there. A row that is 1 on the whole set
     (confirmed from anywhere, as on the drone and rocks) or 0 orders no two beliefs and is
     left out.
-    ``taken``: rows of ``REACH_MAX_ENTRIES`` the reach potentials already use. Returns
+    ``taken``: rows of ``REACH_MAX_ENTRIES`` the reach potentials already use; ``closed``:
+    the atoms that get one only if nothing moves into their set (those the reach
+    potentials passed over, as their budget may have). Returns
     ``(row per atom or -1, W)``."""
     S = cl.n_states
     rows = np.full(max(cl.n_atoms, 1), -1, np.int64)
@@ -446,13 +449,16 @@ def sense_potentials(model: Model, cl: CompiledLabeling, atoms: list[int],
         cols = [v for v in range(nv) if _varies(ids[v], member)]
         if not cols:
             continue
-        key = (tuple(cols), member.tobytes())
+        key = (tuple(cols), member.tobytes(), i in closed)
         if key not in found:
-            if (taken + len(W) + 1) * S > REACH_MAX_ENTRIES or work + per + edges > REACH_MAX_EDGES:
+            if (taken + len(W) + 1) * S > REACH_MAX_ENTRIES \
+                    or work + per + 2 * edges > REACH_MAX_EDGES:
                 break
-            work += per + edges
-            Y = _sensing_states(model, member, cols)
+            work += per + 2 * edges
             found[key] = -1
+            if i in closed and np.any(steps_back(grouped, member) > 0):
+                continue                # a reach atom's set: not this potential's to read
+            Y = _sensing_states(model, member, cols)
             if Y is not None and Y.any():
                 d = np.where(member, steps_back(grouped, Y), -1)
                 if np.any(d > 0):       # else every member can be confirmed where it is
@@ -513,7 +519,8 @@ def heur_arrays(cl: CompiledLabeling, dfa: DFA, model: Model | None = None) -> H
         reach, W = reach_potentials(model, cl, grouped)
         plain = [i for i in range(na) if reach[i] < 0 and int(cl.atom_kind[i]) == 0
                  and int(cl.atom_op[i]) <= 1 and float(cl.atom_c[i]) > 0.0]
-        srows, SW = sense_potentials(model, cl, plain, W.shape[0])
+        srows, SW = sense_potentials(model, cl, plain, W.shape[0],
+                                     frozenset(i for i in plain if i not in grouped))
         got = srows >= 0
         reach = np.where(got, srows + W.shape[0], reach)
         sense[got] = SENSE_WEIGHT

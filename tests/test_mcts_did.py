@@ -154,8 +154,9 @@ def test_specs_without_did_give_the_trees_they_gave_before(example, rollout, ini
     monkeypatch.setattr(engine, "PROGRESS_TOL", -np.inf)
     monkeypatch.setattr(engine, "marginal_max_groups", lambda cl: [])
     monkeypatch.setattr(engine, "reach_potentials",
-                        lambda model, cl, skip: (np.full(max(cl.n_atoms, 1), -1, np.int64),
-                                                 np.zeros((0, cl.n_states))))
+                        lambda model, cl, skip, graph=None: (
+                            np.full(max(cl.n_atoms, 1), -1, np.int64),
+                            np.zeros((0, cl.n_states)), np.zeros(max(cl.n_atoms, 1), bool)))
     c = compile_file(EXAMPLES / f"{example}.sciltl")
     m = c.program.model
     cl = compile_labeling(lower(c.abstraction), m.n_states)

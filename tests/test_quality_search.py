@@ -265,15 +265,16 @@ def test_reach_potentials_count_steps_and_keep_to_their_budget(monkeypatch):
     atoms = [LinearAtom(np.array([k], np.int64), np.ones(1), ">", 0.9) for k in range(S)]
     lab = Labeling(atoms, [("and", tuple(("atom", k) for k in range(S)))], ["p"])
     cl = compile_labeling(lab, S)
-    rows, W = engine.reach_potentials(m, cl, set())
-    assert rows[0] == -1                       # nothing leads into state 0
+    rows, W, closed = engine.reach_potentials(m, cl, set())
+    assert rows[0] == -1 and closed[0]         # nothing leads into state 0
+    assert not closed[1:].any()
     k = 5
     assert np.allclose(W[rows[k]], [0.9 ** (k - s) if s <= k else 0.0 for s in range(S)])
     monkeypatch.setattr(engine, "REACH_MAX_ENTRIES", 3 * S)
-    rows, W = engine.reach_potentials(m, cl, set())
+    rows, W, _ = engine.reach_potentials(m, cl, set())
     assert W.shape == (3, S) and (rows >= 0).sum() == 3
     monkeypatch.setattr(engine, "REACH_MAX_EDGES", 2 * S)   # two searches' worth of edges:
-    rows, W = engine.reach_potentials(m, cl, set())          # atom 0's (no row) and atom 1's
+    rows, W, _ = engine.reach_potentials(m, cl, set())          # atom 0's (no row) and atom 1's
     assert W.shape == (1, S) and rows.tolist() == [-1, 0] + [-1] * (S - 2)
 
 
@@ -317,17 +318,8 @@ def test_a_guided_step_without_progress_steps_at_random(monkeypatch):
     progress the step is random: from the prior, rollouts reach acceptance more often (7.0%
     -> 12.7% when it was measured), and with the rule turned off the rollouts are the old
     ones. With the potentials, a move toward a cell still to be looked at is progress."""
-    from pathlib import Path
-
     import sciltl.runtime.mcts.engine as engine
-    from sciltl.compiler.frontend import compile_file
-    from sciltl.compiler.labeling import lower
-    path = Path(__file__).resolve().parents[1] / "bench" / "problems" / "twotargets.sciltl"
-    if not path.exists():
-        pytest.skip("bench/problems is not in this tree (an sdist)")
-    c = compile_file(str(path))
-    m = c.program.model
-    cl = compile_labeling(lower(c.abstraction), m.n_states)
+    c, m, cl = _twotargets()
     x = initial_state(m, cl, c.dfa)
 
     def share(tol: float, sense: float = 0.0) -> float:

@@ -233,6 +233,19 @@ def _entry_states(cl: CompiledLabeling) -> np.ndarray:
     return np.repeat(np.arange(cl.n_states), np.diff(cl.inv_ptr))
 
 
+def _set_atoms(cl: CompiledLabeling, members: list[np.ndarray]) -> np.ndarray:
+    """Per atom, whether it says ``P(set) > c`` (or ``>=``) with coefficients 1 and ``c > 0``
+    over a nonempty set (``members``: ``_entries_by_atom``): the atoms the marginal groups,
+    the reach and the sensing potentials read."""
+    out = np.zeros(max(cl.n_atoms, 1), np.bool_)
+    for i in range(cl.n_atoms):
+        coef = cl.inv_coef[members[i]]
+        out[i] = (int(cl.atom_kind[i]) == 0 and int(cl.atom_op[i]) <= 1
+                  and float(cl.atom_c[i]) > 0.0 and len(coef) > 0
+                  and bool(np.all(coef == 1.0)))
+    return out
+
+
 def marginal_max_groups(cl: CompiledLabeling) -> list[list[int]]:
     """The atoms that together say ``max_x P(X = x) > c``: the operands of an ``or`` (nested
     ones flattened) that are all ``P(set) > c`` (or ``>=``) with coefficients 1, one
@@ -240,13 +253,8 @@ def marginal_max_groups(cl: CompiledLabeling) -> list[list[int]]:
     x) > c`` gives. Each group is a max over a marginal, as an extreme atom is one over
     states: the heuristic measures both alike (``heur_arrays``)."""
     members = _entries_by_atom(cl)
-    sets = [cl.inv_coef[e] for e in members]
     owner = _entry_states(cl)
-
-    def plain(i: int) -> bool:
-        return (int(cl.atom_kind[i]) == 0 and int(cl.atom_op[i]) <= 1
-                and float(cl.atom_c[i]) > 0.0 and len(sets[i]) > 0
-                and bool(np.all(sets[i] == 1.0)))
+    plain = _set_atoms(cl, members)
 
     groups: list[list[int]] = []
     for pi in range(cl.n_props):
@@ -254,7 +262,7 @@ def marginal_max_groups(cl: CompiledLabeling) -> list[list[int]]:
         for k in range(int(cl.prop_start[pi]), int(cl.prop_start[pi + 1])):
             op, arg = int(cl.prog_op[k]), int(cl.prog_arg[k])
             if op == P_ATOM:
-                stack.append([arg] if plain(arg) else None)
+                stack.append([arg] if plain[arg] else None)
             elif op == P_CONST:
                 stack.append(None)
             elif op == P_NOT:
@@ -294,6 +302,10 @@ REACH_MAX_ENTRIES = 1 << 22  # R·S of the potentials (32 MiB), at most: atoms p
 REACH_MAX_EDGES = 1 << 24    # transitions walked by all the atoms' searches together, at most
 
 
+def _n_edges(model: Model) -> int:
+    return sum(len(ix) for ix in model.T_indices)
+
+
 def _transitions(model: Model) -> tuple[np.ndarray, np.ndarray]:
     """The model's transitions of positive probability (any action) grouped by target state
     (``graph.by_target``), for ``steps_back``: per state, the fewest transitions to a set."""
@@ -305,29 +317,30 @@ def _transitions(model: Model) -> tuple[np.ndarray, np.ndarray]:
     return by_target(src[keep], dst[keep], S)
 
 
-def reach_potentials(model: Model, cl: CompiledLabeling,
-                     skip: set[int]) -> tuple[np.ndarray, np.ndarray]:
+def reach_potentials(model: Model, cl: CompiledLabeling, skip: set[int],
+                     graph: tuple[np.ndarray, np.ndarray] | None = None
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The reach atoms (``P(set) > c`` with coefficients 1, ``c > 0``, whose set other states
     can move into) and per such atom ``REACH_GAMMA^d(s)``, ``d`` the fewest steps from ``s``
     to its set: a belief's mass near the set counts toward it, discounted, where its plain
     value ``P(set)`` gives no direction until mass arrives (``P(pos == 0) >= 1`` reads 0 one
-    cell away as six). Returns ``(row per atom or -1, W)``."""
+    cell away as six). ``graph``: ``_transitions(model)``, when the caller has it. Returns
+    ``(row per atom or -1, W, closed)``, ``closed`` the atoms searched whose set nothing
+    moves into."""
     S = cl.n_states
     rows = np.full(max(cl.n_atoms, 1), -1, np.int64)
+    closed = np.zeros(max(cl.n_atoms, 1), np.bool_)
     W: list[np.ndarray] = []
-    edges = sum(len(ix) for ix in model.T_indices)
+    edges = _n_edges(model)
     if edges > REACH_MAX_EDGES or cl.n_atoms == 0:
-        return rows, np.zeros((0, S))    # checked before the edge arrays are built
+        return rows, np.zeros((0, S)), closed    # checked before the edge arrays are built
     members = _entries_by_atom(cl)
     owner = _entry_states(cl)
+    eligible = _set_atoms(cl, members)
     searched = 0
-    grouped: tuple[np.ndarray, np.ndarray] | None = None    # built for the first search
+    grouped = graph             # else built for the first search
     for i in range(cl.n_atoms):
-        if i in skip or int(cl.atom_kind[i]) != 0 or int(cl.atom_op[i]) > 1 \
-                or not float(cl.atom_c[i]) > 0.0:
-            continue
-        coef = cl.inv_coef[members[i]]
-        if len(coef) == 0 or not np.all(coef == 1.0):
+        if i in skip or not eligible[i]:
             continue
         # both budgets are checked before the search and the row they would pay for
         if (len(W) + 1) * S > REACH_MAX_ENTRIES or (searched + 1) * edges > REACH_MAX_EDGES:
@@ -339,10 +352,11 @@ def reach_potentials(model: Model, cl: CompiledLabeling,
             grouped = _transitions(model)
         d = steps_back(grouped, target)
         if not np.any(d > 0):
-            continue            # nothing moves into the set: the plain value is all there is
+            closed[i] = True    # nothing moves into the set: the plain value is all there is
+            continue
         rows[i] = len(W)
         W.append(np.where(d >= 0, REACH_GAMMA ** np.maximum(d, 0), 0.0))
-    return rows, (np.stack(W) if W else np.zeros((0, S)))
+    return rows, (np.stack(W) if W else np.zeros((0, S))), closed
 
 
 def _group_ids(values: np.ndarray, cols: list[int]) -> np.ndarray:
@@ -405,7 +419,8 @@ def _sensing_states(model: Model, member: np.ndarray, cols: list[int]) -> np.nda
 
 
 def sense_potentials(model: Model, cl: CompiledLabeling, atoms: list[int],
-                     taken: int = 0, closed: frozenset[int] = frozenset()
+                     taken: int = 0, closed: frozenset[int] = frozenset(),
+                     graph: tuple[np.ndarray, np.ndarray] | None = None
                      ) -> tuple[np.ndarray, np.ndarray]:
     """The sensing potentials of ``atoms`` (``P(set) > c`` atoms whose set nothing moves
     into, and the members of marginal groups): per atom ``REACH_GAMMA^d(s)``, ``d`` the
@@ -418,22 +433,23 @@ def sense_potentials(model: Model, cl: CompiledLabeling, atoms: list[int],
     left out.
     ``taken``: rows of ``REACH_MAX_ENTRIES`` the reach potentials already use; ``closed``:
     the atoms that get one only if nothing moves into their set (those the reach
-    potentials passed over, as their budget may have). Returns
-    ``(row per atom or -1, W)``."""
+    potentials passed over, as their budget may have); ``graph``: ``_transitions(model)``,
+    when the caller has it. Returns ``(row per atom or -1, W)``."""
     S = cl.n_states
     rows = np.full(max(cl.n_atoms, 1), -1, np.int64)
     W: list[np.ndarray] = []
     if not atoms or not SENSE_WEIGHT > 0.0:
         return rows, np.zeros((0, S))
     per = model.n_actions * S * max(model.n_obs, 1)      # one atom's pass over O
-    edges = sum(len(ix) for ix in model.T_indices)
+    edges = _n_edges(model)
     if per > REACH_MAX_EDGES or edges > REACH_MAX_EDGES:
         return rows, np.zeros((0, S))    # checked before any array of the search is built
     members = _entries_by_atom(cl)
     owner = _entry_states(cl)
     nv = model.values.shape[1]
     ids = [_group_ids(model.values, [u for u in range(nv) if u != v]) for v in range(nv)]
-    grouped = _transitions(model)
+    grouped = _transitions(model) if graph is None else graph
+    eligible = _set_atoms(cl, members)
     found: dict[tuple, int] = {}        # (variables, set) -> its row (-1: none)
     work = 0
     for i in atoms:
@@ -442,7 +458,7 @@ def sense_potentials(model: Model, cl: CompiledLabeling, atoms: list[int],
         if work + S * (nv + 1) > REACH_MAX_EDGES:
             break
         work += S * (nv + 1)
-        if len(members[i]) == 0 or not np.all(cl.inv_coef[members[i]] == 1.0):
+        if not eligible[i]:
             continue
         member = np.zeros(S, np.bool_)
         member[owner[members[i]]] = True
@@ -516,11 +532,15 @@ def heur_arrays(cl: CompiledLabeling, dfa: DFA, model: Model | None = None) -> H
     c = np.asarray(cl.atom_c, np.float64) if na else np.zeros(1)
     sense = np.zeros(max(na, 1))
     if model is not None:
-        reach, W = reach_potentials(model, cl, grouped)
-        plain = [i for i in range(na) if reach[i] < 0 and int(cl.atom_kind[i]) == 0
-                 and int(cl.atom_op[i]) <= 1 and float(cl.atom_c[i]) > 0.0]
-        srows, SW = sense_potentials(model, cl, plain, W.shape[0],
-                                     frozenset(i for i in plain if i not in grouped))
+        # one transition graph for both potentials, built only if some atom can read one
+        eligible = _set_atoms(cl, _entries_by_atom(cl)) if na else np.zeros(1, np.bool_)
+        graph = _transitions(model) if eligible.any() and _n_edges(model) <= REACH_MAX_EDGES \
+            else None
+        reach, W, closed = reach_potentials(model, cl, grouped, graph)
+        plain = [i for i in range(na) if reach[i] < 0 and eligible[i]]
+        # those the reach potentials did not search (their budget) are checked there
+        unsearched = frozenset(i for i in plain if i not in grouped and not closed[i])
+        srows, SW = sense_potentials(model, cl, plain, W.shape[0], unsearched, graph)
         got = srows >= 0
         reach = np.where(got, srows + W.shape[0], reach)
         sense[got] = SENSE_WEIGHT

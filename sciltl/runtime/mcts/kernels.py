@@ -157,8 +157,8 @@ class HeurArrays(NamedTuple):
     sense: np.ndarray       # float64 (atoms,): > 0 where the row of W is a sensing
     #                         potential: the weight of the mass it reads (engine.SENSE_WEIGHT)
     gamma: float            # W's factor per step (engine.REACH_GAMMA)
-    progress: float         # a guided rollout step whose best action raises the soft value
-    #                         by less steps at random (engine.PROGRESS_TOL)
+    progress: float         # a guided rollout step whose best action changes the soft
+    #                         value by less steps at random (engine.PROGRESS_TOL)
 
 
 class Tree(NamedTuple):

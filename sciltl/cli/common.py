@@ -178,15 +178,20 @@ def compile_spec(args: argparse.Namespace) -> tuple[CompiledSpec, Labeling]:
 
 def settings_of(args: argparse.Namespace) -> MCTSSettings:
     """The search settings the planner options give. ``--rollout uniform --init none`` is the
-    paper's Algorithm 1 exactly: its search depth stays ``--depth`` near the horizon too,
-    unless ``--horizon-depth on`` says otherwise."""
+    paper's Algorithm 1 exactly: its search depth stays ``--depth`` near the horizon too, and
+    it backs up the mean of returns, unless ``--horizon-depth on`` or ``--backup-lambda``
+    says otherwise."""
+    paper = args.rollout == "uniform" and args.init == "none"
     hd = args.horizon_depth
     if hd is None:
-        hd = not (args.rollout == "uniform" and args.init == "none")
+        hd = not paper
+    lam = args.backup_lambda
+    if lam is None:
+        lam = MCTSSettings.paper().backup_lambda if paper else MCTSSettings().backup_lambda
     return MCTSSettings(sims=args.sims, depth=args.depth, c=args.c, rollout=args.rollout,
                         reuse=args.reuse, time_budget=args.time_budget, init=args.init,
                         n_init=args.n_init, horizon_depth=hd == "on" if isinstance(hd, str)
-                        else bool(hd), threads=args.threads)
+                        else bool(hd), threads=args.threads, backup_lambda=float(lam))
 
 
 class Terminated(Exception):
@@ -227,6 +232,11 @@ def add_planner(p: argparse.ArgumentParser) -> None:
     p.add_argument("--horizon-depth", choices=["on", "off"], default=None,
                    help="at step t search at most HORIZON - t actions ahead (default: on, "
                         "off for --rollout uniform --init none)")
+    p.add_argument("--backup-lambda", type=float_range(0.0, 1.0), default=None, metavar="L",
+                   help="the weight of a simulation's own return in the value each tree step "
+                        "backs up; the rest is the best action's mean below it (1: the mean, "
+                        f"as in the paper; default: {d.backup_lambda}, 1 for --rollout uniform "
+                        "--init none)")
     p.add_argument("--reuse", action="store_true",
                    help="keep the subtree between real steps (default: off)")
     p.add_argument("--seed", type=seed_int, default=0, help="the seed of every random draw")

@@ -40,12 +40,13 @@ class Controller:
                  greedy_eps: float = 0.25, init: "str | InitHook" = "none", n_init: int = 2,
                  horizon_depth: bool = False, horizon: int | None = None,
                  lookahead_eps: float = 0.0, lookahead_steps: int = EVERY_STEP,
-                 threads: int = 1) -> None:
+                 threads: int = 1, backup_lambda: float = 1.0) -> None:
         """``init``: the node initialisation (``MCTSEngine``'s: 'none', 'lookahead' or a
         callable on ``(belief, q)``); ``horizon``: the steps the run may take, so that with
         ``horizon_depth`` the search at step t looks at most ``horizon - t`` actions ahead;
         ``threads``: trees searched at once per decision, merged at the root
-        (``mcts.parallel``; 1 is the one-tree search, bit for bit)."""
+        (``mcts.parallel``; 1 is the one-tree search, bit for bit); ``backup_lambda``: the
+        backup's weight of the sampled return (``MCTSEngine``'s; 1 is Algorithm 1's mean)."""
         # numba compiles on import: only when a controller is really made, not at start-up.
         from sciltl.runtime.mcts import engine as mcts
         from sciltl.runtime.mcts.parallel import ParallelEngine
@@ -63,13 +64,15 @@ class Controller:
                                      init=init if isinstance(init, str) else "hook",
                                      n_init=n_init, horizon_depth=horizon_depth,
                                      lookahead_eps=lookahead_eps,
-                                     lookahead_steps=lookahead_steps, threads=int(threads))
+                                     lookahead_steps=lookahead_steps, threads=int(threads),
+                                     backup_lambda=float(backup_lambda))
         self.horizon = horizon
         # Each tree holds its share of the simulations.
         opts: dict[str, Any] = dict(
             depth=depth, c=c, rollout=rollout, seed=seed, greedy_eps=greedy_eps,
             capacity=max(1024, 2 * (sims // int(threads)) + 16), init=init, n_init=n_init,
-            lookahead_eps=lookahead_eps, lookahead_steps=lookahead_steps)
+            lookahead_eps=lookahead_eps, lookahead_steps=lookahead_steps,
+            backup_lambda=backup_lambda)
         self.engine: "MCTSEngine | ParallelEngine" = (
             mcts.MCTSEngine(model, self.cl, dfa, **opts) if threads == 1
             else ParallelEngine(model, self.cl, dfa, threads=int(threads), **opts))
@@ -91,7 +94,8 @@ class Controller:
                    reuse=s.reuse, seed=seed, time_budget=s.time_budget, greedy_eps=s.greedy_eps,
                    init=s.init, n_init=s.n_init, horizon_depth=s.horizon_depth,
                    horizon=horizon, lookahead_eps=s.lookahead_eps,
-                   lookahead_steps=s.lookahead_steps, threads=s.threads)
+                   lookahead_steps=s.lookahead_steps, threads=s.threads,
+                   backup_lambda=s.backup_lambda)
 
     # -- state -----------------------------------------------------------------------------
     @property

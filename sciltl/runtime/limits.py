@@ -9,8 +9,8 @@ from sciltl.errors import SciltlError
 # The search tree grows by one node per simulation (SEMANTICS §8) and the engine doubles its
 # arrays when full, so a decision of ``sims`` simulations holds at most ``sims + 1`` nodes
 # (plus what ``reuse`` keeps) in arrays of up to twice that. Each node costs
-# ``33 + 21·|A|`` bytes of node arrays and 16 belief-pool entries of 12 bytes (the engine's
-# reservation; ~6 are used on the drone), so about 330 bytes on the 5-action drone.
+# ``33 + 33·|A|`` bytes of node arrays and 16 belief-pool entries of 12 bytes (the engine's
+# reservation; ~6 are used on the drone), so about 390 bytes on the 5-action drone.
 MAX_TREE_NODES = 1 << 24
 # Trees searched at once for one decision (``--threads``; each holds its share of the tree).
 MAX_THREADS = 256
@@ -25,7 +25,7 @@ LOOKAHEAD_POSTERIORS = 512
 
 def tree_bytes_per_node(n_actions: int) -> int:
     """Bytes the MCTS engine reserves per tree node (node arrays and belief pool)."""
-    return 33 + 21 * int(n_actions) + 16 * 12
+    return 33 + 33 * int(n_actions) + 16 * 12
 
 
 def check_limits(model: Model, settings: MCTSSettings) -> None:
@@ -57,12 +57,16 @@ class MCTSSettings:
     n_init: int = 10                # its pseudo-visits per action
     horizon_depth: bool = True      # at real step t of a run of H steps, search at most H - t
     threads: int = 1                # trees searched at once per decision (mcts.parallel)
+    backup_lambda: float = 0.5      # the backup's weight of the sampled return: 1 is
+    #                                 Algorithm 1's mean, 0 the best action's (MaxMCTS(λ))
 
     @classmethod
     def paper(cls, **kw: object) -> "MCTSSettings":
         """The paper's Algorithm 1 as it is: uniform rollouts, no node initialisation, the
-        search depth fixed at ``depth`` (``--rollout uniform --init none``)."""
-        base: dict = dict(rollout="uniform", init="none", horizon_depth=False)
+        search depth fixed at ``depth``, the mean of returns backed up (``--rollout uniform
+        --init none``)."""
+        base: dict = dict(rollout="uniform", init="none", horizon_depth=False,
+                          backup_lambda=1.0)
         base.update(kw)
         return cls(**base)
 

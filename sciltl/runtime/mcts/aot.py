@@ -42,7 +42,7 @@ MODULE = "_kernels_aot"
 SIGNATURES: dict[str, tuple[tuple[str, ...], str]] = {
     "_new_root": (("int", "int", "int", "int", "int", "ModelArrays", "LabelArrays", "DFAArrays",
                    "HeurArrays", "Scratch", "Tree"), "none"),
-    "_search": (("int", "int", "float", "int", "float", "int", "int", "int", "ModelArrays",
+    "_search": (("int", "int", "float", "float", "int", "float", "int", "int", "int", "ModelArrays",
                  "LabelArrays", "DFAArrays", "HeurArrays", "Scratch", "Tree", "int64:1",
                  "float64:1", "float64:1", "float64:1", "uint64:1"), "int"),
     "_reroot": (("int", "int", "Tree", "Tree", "int64:1"), "int"),
@@ -75,7 +75,8 @@ BUNDLES: dict[str, tuple[str, ...]] = {
                 "bool:1", "bool:1", "uint8:1", "int32:1", "int32:1", "float64:1", "float64:1",
                 "float64:1", "float64:1", "float64:1", "float64:1", "int32:1", "float64:1"),
     "Tree": ("int32:1", "int8:1", "int64:1", "int64:1", "int32:1", "int32:1", "int32:1",
-             "int64:1", "float64:1", "int32:1", "uint8:1", "int32:1", "float64:1", "int64:1"),
+             "int64:1", "float64:1", "int32:1", "uint8:1", "float64:1", "int32:1", "int32:1",
+             "float64:1", "int64:1"),
 }
 
 

@@ -579,13 +579,14 @@ def _tree(nodes: int, pool: int, A: int) -> Tree:
                 node_blen=np.zeros(nodes, np.int32), node_obs=np.zeros(nodes, np.int32),
                 node_sib=np.zeros(nodes, np.int32), act_N=np.zeros(nodes * A, np.int64),
                 act_V=np.zeros(nodes * A), act_child=np.zeros(nodes * A, np.int32),
-                act_ok=np.zeros(nodes * A, np.uint8), pool_idx=np.zeros(pool, np.int32),
+                act_ok=np.zeros(nodes * A, np.uint8), act_R=np.zeros(nodes * A),
+                act_n=np.zeros(nodes * A, np.int32), pool_idx=np.zeros(pool, np.int32),
                 pool_p=np.zeros(pool), fill=np.zeros(3, np.int64))
 
 
 _NODE_FIELDS = ("node_q", "node_status", "node_N", "node_boff", "node_blen", "node_obs",
                 "node_sib")
-_ACT_FIELDS = ("act_N", "act_V", "act_child", "act_ok")
+_ACT_FIELDS = ("act_N", "act_V", "act_child", "act_ok", "act_R", "act_n")
 
 
 def _grow(tree: Tree, A: int, nodes: int, pool: int) -> Tree:
@@ -619,6 +620,11 @@ class MCTSEngine:
     ``(belief, q)`` returning the values and counts per action (``InitHook``), applied to
     every new node; a callable makes the search run one simulation per compiled call.
 
+    ``backup_lambda`` is the weight of a simulation's sampled return in what each tree step
+    passes up to the one above it: 1 is Algorithm 1's mean of returns; below 1 the rest is the
+    best simulated mean of the actions at the step's node (MaxMCTS(λ)), so that the
+    exploration of bad actions below a node does not hide what its best one is worth.
+
     ``shared``: an engine of the same model, labeling and DFA whose read-only arrays (model,
     labeling, DFA, heuristic) this one reads too (``parallel.ParallelEngine``'s trees); the
     tree, scratch arrays and generator stay this engine's own."""
@@ -628,7 +634,7 @@ class MCTSEngine:
                  greedy_eps: float = 0.25, capacity: int = 4096,
                  init: "str | InitHook" = "none", n_init: int = 2,
                  lookahead_eps: float = 0.0, lookahead_steps: int = EVERY_STEP,
-                 shared: "MCTSEngine | None" = None) -> None:
+                 backup_lambda: float = 1.0, shared: "MCTSEngine | None" = None) -> None:
         if rollout not in ROLLOUTS:
             raise ValueError(f"unknown rollout policy {rollout!r}; choose from {sorted(ROLLOUTS)}")
         if depth < 1:
@@ -637,6 +643,9 @@ class MCTSEngine:
             raise ValueError(f"unknown node initialisation {init!r}; choose from {sorted(INITS)}")
         if n_init < 0:
             raise ValueError("n_init must be at least 0")
+        if not 0.0 <= backup_lambda <= 1.0:
+            raise ValueError(f"backup_lambda must be in [0, 1], not {backup_lambda!r}")
+        self.backup_lambda = float(backup_lambda)
         self.init = init
         self.n_init = int(n_init)
         self._init_code = INITS[init] if isinstance(init, str) else 0
@@ -797,7 +806,7 @@ class MCTSEngine:
             if self._hook is not None:
                 want = 1    # the new node must get its prior before the next simulation
             n0 = int(self._tree.fill[0])
-            ran = _search(want, dm, self.c, ROLLOUTS[self.rollout], self._eps,
+            ran = _search(want, dm, self.c, self.backup_lambda, ROLLOUTS[self.rollout], self._eps,
                           self.lookahead_steps, self._init_code, self.n_init, self._model,
                           self._lab, self._dfa, self._heur, self._scr, self._tree, self._path,
                           self._cdf, _SQLOG, _RSQ, self._rng)

@@ -175,6 +175,9 @@ class Tree(NamedTuple):
     act_V: np.ndarray        # float64: running mean of the return
     act_child: np.ndarray    # int32: first child, -1 if none
     act_ok: np.ndarray       # uint8: whether the action is allowed
+    act_R: np.ndarray        # float64: running mean of the values backed up by simulations
+    #                          alone (act_V mixes in the prior's pseudo-visits)
+    act_n: np.ndarray        # int32: the simulations through the action (act_N less those)
     pool_idx: np.ndarray     # int32: belief supports, one slice per node
     pool_p: np.ndarray       # float64: their probabilities
     fill: np.ndarray         # int64 (3,): nodes used, pool entries used, sims that accepted
@@ -1198,11 +1201,15 @@ def _new_root(q, n, init, n_init, dmax, model, lab, dfa, heur, scr, tree):
     tree.node_sib[0] = -1
     tree.node_boff[0] = 0
     tree.node_blen[0] = n
+    act_R = tree.act_R
+    act_n = tree.act_n
     for b in range(A):
         act_N[b] = 0
         act_V[b] = 0.0
         act_child[b] = -1
         act_ok[b] = 1
+        act_R[b] = 0.0
+        act_n[b] = 0
     fill[0] = 1
     fill[1] = n
     node_status[0] = _status(q, n, accepting, trap)
@@ -1223,11 +1230,13 @@ def _new_root(q, n, init, n_init, dmax, model, lab, dfa, heur, scr, tree):
 
 
 @njit(cache=True, nogil=True)   # lets a Dask worker's event loop run during a search
-def _search(n_sims, dmax, c, policy, geps, lsteps, init, n_init, model, lab, dfa, heur, scr, tree,
-            path, cdf, sqlog, rsq, st):
+def _search(n_sims, dmax, c, lam, policy, geps, lsteps, init, n_init, model, lab, dfa, heur, scr,
+            tree, path, cdf, sqlog, rsq, st):
     """Run up to ``n_sims`` simulations from node 0; returns how many ran. ``init`` 1 or 2
     gives every new node the built-in prior (``_init_node``, ``n_init`` pseudo-visits); 0
-    none (2 differs at the root only, which ``_new_root`` initialises).
+    none (2 differs at the root only, which ``_new_root`` initialises). ``lam`` is the
+    backup's weight of the sampled return (1: the mean of Algorithm 1; 0: the best action's
+    simulated mean, as in a Bellman backup; MaxMCTS(λ) of Khandelwal et al. 2016).
     ``tree.fill[2]`` counts the simulations that reached acceptance.
 
     Stops early, before a simulation, when the node arrays or the belief pool could overflow
@@ -1255,6 +1264,8 @@ def _search(n_sims, dmax, c, policy, geps, lsteps, init, n_init, model, lab, dfa
     act_V = tree.act_V
     act_child = tree.act_child
     act_ok = tree.act_ok
+    act_R = tree.act_R
+    act_n = tree.act_n
     pool_idx = tree.pool_idx
     pool_p = tree.pool_p
     fill = tree.fill
@@ -1358,6 +1369,8 @@ def _search(n_sims, dmax, c, policy, geps, lsteps, init, n_init, model, lab, dfa
                 act_V[child * A + b] = 0.0
                 act_child[child * A + b] = -1
                 act_ok[child * A + b] = 1
+                act_R[child * A + b] = 0.0
+                act_n[child * A + b] = 0
             stc = _status(q, n, accepting, trap)
             if stc == ST_RUNNING and has_avail:
                 if _allowed(pool_idx, boff, n, avail, has_avail, ok) == 0:
@@ -1377,11 +1390,28 @@ def _search(n_sims, dmax, c, policy, geps, lsteps, init, n_init, model, lab, dfa
                 R = _rollout(s2, pool_idx, pool_p, boff, n, q, depth, dmax, policy, geps, lsteps,
                              fresh, model, lab, dfa, heur, scr, st)
             break
-        for k in range(plen):
+        # Back up from the deepest step. With lam < 1 the value a step passes to the one
+        # above is lam·(what it received) + (1 - lam)·(the best simulated mean of its node's
+        # actions): a mean over every simulation through a node counts the exploration of
+        # its bad actions too, and under a narrow plan that drags the value of the step
+        # into it far below what the plan is worth (docs/quality.md, eighth round).
+        G = R
+        for k in range(plen - 1, -1, -1):
             kk = path[k]
-            node_N[kk // A] += 1
+            nd = kk // A
+            node_N[nd] += 1
             act_N[kk] += 1
-            act_V[kk] += (R - act_V[kk]) / act_N[kk]
+            act_V[kk] += (G - act_V[kk]) / act_N[kk]
+            act_n[kk] += 1
+            act_R[kk] += (G - act_R[kk]) / act_n[kk]
+            if lam < 1.0:
+                bv = -1.0
+                for b in range(A):
+                    kb = nd * A + b
+                    if act_ok[kb] == 1 and act_n[kb] > 0 and act_R[kb] > bv:
+                        bv = act_R[kb]
+                if bv >= 0.0:
+                    G = lam * G + (1.0 - lam) * bv
         if R > 0.0:
             fill[2] += 1
         done += 1
@@ -1402,6 +1432,8 @@ def _reroot(new_root, A, tree, out, queue):
     act_V = tree.act_V
     act_child = tree.act_child
     act_ok = tree.act_ok
+    act_R = tree.act_R
+    act_n = tree.act_n
     pool_idx = tree.pool_idx
     pool_p = tree.pool_p
     q2 = out.node_q
@@ -1415,6 +1447,8 @@ def _reroot(new_root, A, tree, out, queue):
     aV2 = out.act_V
     ach2 = out.act_child
     aok2 = out.act_ok
+    aR2 = out.act_R
+    an2 = out.act_n
     pidx2 = out.pool_idx
     pp2 = out.pool_p
     fill2 = out.fill
@@ -1445,6 +1479,8 @@ def _reroot(new_root, A, tree, out, queue):
             k2 = nu * A + b
             aN2[k2] = act_N[k]
             aV2[k2] = act_V[k]
+            aR2[k2] = act_R[k]
+            an2[k2] = act_n[k]
             aok2[k2] = act_ok[k]
             v = act_child[k]
             prev = -1

@@ -181,17 +181,14 @@ def settings_of(args: argparse.Namespace) -> MCTSSettings:
     paper's Algorithm 1 exactly: its search depth stays ``--depth`` near the horizon too, and
     it backs up the mean of returns, unless ``--horizon-depth on`` or ``--backup-lambda``
     says otherwise."""
-    paper = args.rollout == "uniform" and args.init == "none"
-    hd = args.horizon_depth
-    if hd is None:
-        hd = not paper
-    lam = args.backup_lambda
-    if lam is None:
-        lam = MCTSSettings.paper().backup_lambda if paper else MCTSSettings().backup_lambda
+    base = MCTSSettings.paper() if args.rollout == "uniform" and args.init == "none" \
+        else MCTSSettings()
+    hd = base.horizon_depth if args.horizon_depth is None else args.horizon_depth == "on"
+    lam = base.backup_lambda if args.backup_lambda is None else args.backup_lambda
     return MCTSSettings(sims=args.sims, depth=args.depth, c=args.c, rollout=args.rollout,
                         reuse=args.reuse, time_budget=args.time_budget, init=args.init,
-                        n_init=args.n_init, horizon_depth=hd == "on" if isinstance(hd, str)
-                        else bool(hd), threads=args.threads, backup_lambda=float(lam))
+                        n_init=args.n_init, horizon_depth=hd, threads=args.threads,
+                        backup_lambda=float(lam))
 
 
 class Terminated(Exception):

@@ -83,6 +83,39 @@ def test_python_hook_gives_the_builtin_tree():
     assert sum(builtin.root_stats()["visits"]) == 300   # pseudo-visits are not counted
 
 
+@pytest.mark.parametrize("init", ["lookahead", "hook"])
+def test_a_kept_root_counts_its_pseudo_visits_apart(init):
+    """After ``advance(reuse=True)`` the kept root's visits are the simulations that went
+    through it, before and after the move, whether its pseudo-visits came from the built-in
+    prior or a Python hook (they are ``act_N - act_n`` however they were set)."""
+    m, cl, dfa = _locate()
+    helper = _engine(m, cl, dfa)
+
+    def hook(b, q):
+        return helper.lookahead(b, q), np.full(m.n_actions, 3)
+
+    eng = _engine(m, cl, dfa, init=hook if init == "hook" else init, n_init=3)
+    a = eng.search(400)
+    child = eng._find_child(0, a, 0)
+    assert child >= 0
+    before = int(eng._tree.node_N[child])      # simulations through the child, priors in
+    t = eng._tree
+    k = slice(child * m.n_actions, (child + 1) * m.n_actions)
+    pseudo = (t.act_N[k] - t.act_n[k]).tolist()
+    real = t.act_n[k].tolist()
+    assert sum(real) > 0 and all(p in (0, 3) for p in pseudo) and sum(pseudo) > 0
+    o = int(t.node_obs[child])
+    x = initial_state(m, cl, dfa)
+    b_child = x.belief         # the belief is not read when the subtree is kept
+    assert eng.advance(a, o, b_child, int(t.node_q[child]), reuse=True)
+    assert eng.prior_counts().tolist() == pseudo
+    assert eng.root_stats()["visits"] == real
+    assert before >= sum(real)
+    eng.search(100)
+    assert sum(eng.root_stats()["visits"]) == sum(real) + 100
+    assert eng.prior_counts().tolist() == pseudo
+
+
 def test_hook_returning_none_is_algorithm_1():
     m, cl, dfa = _locate()
     plain = _engine(m, cl, dfa)

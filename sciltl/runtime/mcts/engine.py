@@ -690,7 +690,6 @@ class MCTSEngine:
         self.total_sims = 0
         self.last_sims = 0
         self.last_wins = 0       # simulations of the last search that reached acceptance
-        self._prior_N = np.zeros(self.A, np.int64)
 
     # -- the tree ----------------------------------------------------------------------------
     def reset(self, belief: SparseBelief, q: int, dmax: int | None = None) -> None:
@@ -707,7 +706,6 @@ class MCTSEngine:
                   self._dfa, self._heur, self._scr, self._tree)
         if self._hook is not None:
             self._apply_hook(0)
-        self._prior_N = self._tree.act_N[:self.A].copy()
 
     def _depth_for(self, dmax: int | None) -> int:
         return self.depth if dmax is None else max(1, min(int(dmax), self.depth))
@@ -726,9 +724,6 @@ class MCTSEngine:
                 queue = np.zeros(int(self._tree.fill[0]), np.int64)
                 _reroot(child, self.A, self._tree, out, queue)
                 self._tree = out
-                # The kept root's pseudo-visits: the built-in prior's (a hook's are not kept).
-                ok = self._tree.act_ok[:self.A] == 1
-                self._prior_N = np.where(ok & (self._init_code >= 1), self.n_init, 0)
                 self._dmax = self._depth_for(dmax)
                 return True
         self.reset(belief, q, dmax)
@@ -765,8 +760,15 @@ class MCTSEngine:
         t.node_N[node] += int(cnts[ok].sum())
 
     def prior_counts(self) -> np.ndarray:
-        """The pseudo-visits the root's actions started with (0 without a prior)."""
-        return self._prior_N.copy()
+        """The pseudo-visits the root's actions started with (0 without a prior): ``act_N``
+        counts them beside the simulations, ``act_n`` the simulations alone, so the difference
+        holds for a built-in prior, a hook, and a root kept by ``advance(reuse=True)`` alike."""
+        k = slice(0, self.A)
+        return (self._tree.act_N[k] - self._tree.act_n[k]).astype(np.int64)
+
+    def real_visits(self) -> np.ndarray:
+        """The simulations through each root action (a prior's pseudo-visits left out)."""
+        return self._tree.act_n[:self.A].astype(np.int64)
 
     def search(self, sims: int | None = 2000, time_budget: float | None = None,
                dmax: int | None = None) -> int:
@@ -903,7 +905,7 @@ class MCTSEngine:
         An action known only from its prior's pseudo-visits counts as untried.
 
         Before any simulation: the first allowed action (-1 if none)."""
-        return self._best(self._tree.act_N[:self.A] - self._prior_N, self._tree.act_V[:self.A],
+        return self._best(self.real_visits(), self._tree.act_V[:self.A],
                           self._tree.act_ok[:self.A] == 1, self.tie_values)
 
     def tie_values(self) -> np.ndarray | None:
@@ -949,7 +951,7 @@ class MCTSEngine:
     def root_value(self) -> float:
         """The estimate of the chosen action, ``max_a V̂(root, a)`` (0 before any search)."""
         a = self.best_action()
-        if a < 0 or self._tree.act_N[a] - self._prior_N[a] <= 0:
+        if a < 0 or int(self._tree.act_n[a]) <= 0:
             return 0.0
         return float(self._tree.act_V[a])
 
@@ -957,7 +959,7 @@ class MCTSEngine:
         """The root after the last search: per action its real visits (pseudo-visits of a
         prior left out) and value estimate (None where never tried or not allowed), the
         root value, the simulations and how many of them reached acceptance."""
-        return self._stats(self._tree.act_N[:self.A] - self._prior_N, self._tree.act_V[:self.A],
+        return self._stats(self.real_visits(), self._tree.act_V[:self.A],
                            self._tree.act_ok[:self.A] == 1, self.root_value, self.last_sims,
                            self.last_wins)
 

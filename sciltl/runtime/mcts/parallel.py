@@ -128,7 +128,7 @@ class ParallelEngine:
     def _merged(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         es = self.engines
         return merge_roots([e._tree.act_N[:self.A] for e in es],
-                           [e._tree.act_V[:self.A] for e in es], [e._prior_N for e in es])
+                           [e._tree.act_V[:self.A] for e in es], [e.prior_counts() for e in es])
 
     # -- results ---------------------------------------------------------------------------
     @property

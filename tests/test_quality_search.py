@@ -474,3 +474,38 @@ def test_a_set_that_can_be_entered_gets_no_sensing_potential_unless_grouped():
     assert np.allclose(W[rows[0]], [0.0, engine.REACH_GAMMA, 1.0])
     rows, W = engine.sense_potentials(m, cl, [0], closed=frozenset([0]))
     assert rows[0] == -1 and W.shape == (0, 3)
+
+
+def test_reuse_is_on_in_the_defaults_and_off_in_algorithm_1():
+    import argparse
+
+    from sciltl.cli.common import add_planner, settings_of
+    assert MCTSSettings().reuse and not MCTSSettings.paper().reuse
+    p = argparse.ArgumentParser()
+    add_planner(p)
+    paper = ["--rollout", "uniform", "--init", "none"]
+    assert settings_of(p.parse_args([])).reuse
+    assert not settings_of(p.parse_args(["--no-reuse"])).reuse
+    assert not settings_of(p.parse_args(paper)).reuse
+    assert settings_of(p.parse_args(paper + ["--reuse"])).reuse
+    assert settings_of(p.parse_args(paper)) == MCTSSettings.paper()
+
+
+def test_a_kept_subtree_never_carries_the_tree_past_its_limit(monkeypatch):
+    """check_limits holds ``sims + 1`` to MAX_TREE_NODES; a subtree kept from the last step
+    must not add to it: a search that would pass the limit starts from a fresh root."""
+    import sciltl.runtime.mcts.engine as eng_mod
+    m, cl, dfa = _locate()
+    eng = _engine(m, cl, dfa, init="lookahead", n_init=3)
+    x = initial_state(m, cl, dfa)
+    a = eng.search(300)
+    child = eng._find_child(0, a, 0)
+    t = eng._tree
+    assert eng.advance(a, int(t.node_obs[child]), x.belief, int(t.node_q[child]), reuse=True)
+    kept = eng.n_nodes
+    assert kept > 1
+    b0 = eng.node_belief(0)
+    monkeypatch.setattr(eng_mod, "MAX_TREE_NODES", kept + 299)
+    eng.search(300)
+    assert eng.n_nodes <= 301 and sum(eng.root_stats()["visits"]) == 300
+    assert np.array_equal(eng.node_belief(0).p, b0.p)        # the same root, searched afresh

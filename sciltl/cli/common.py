@@ -178,15 +178,16 @@ def compile_spec(args: argparse.Namespace) -> tuple[CompiledSpec, Labeling]:
 
 def settings_of(args: argparse.Namespace) -> MCTSSettings:
     """The search settings the planner options give. ``--rollout uniform --init none`` is the
-    paper's Algorithm 1 exactly: its search depth stays ``--depth`` near the horizon too, and
-    it backs up the mean of returns, unless ``--horizon-depth on`` or ``--backup-lambda``
-    says otherwise."""
+    paper's Algorithm 1 exactly: its search depth stays ``--depth`` near the horizon too, it
+    backs up the mean of returns and searches each step from a fresh tree, unless
+    ``--horizon-depth on``, ``--backup-lambda`` or ``--reuse`` says otherwise."""
     base = MCTSSettings.paper() if args.rollout == "uniform" and args.init == "none" \
         else MCTSSettings()
     hd = base.horizon_depth if args.horizon_depth is None else args.horizon_depth == "on"
     lam = base.backup_lambda if args.backup_lambda is None else args.backup_lambda
+    reuse = base.reuse if args.reuse is None else bool(args.reuse)
     return MCTSSettings(sims=args.sims, depth=args.depth, c=args.c, rollout=args.rollout,
-                        reuse=args.reuse, time_budget=args.time_budget, init=args.init,
+                        reuse=reuse, time_budget=args.time_budget, init=args.init,
                         n_init=args.n_init, horizon_depth=hd, threads=args.threads,
                         backup_lambda=float(lam))
 
@@ -234,8 +235,9 @@ def add_planner(p: argparse.ArgumentParser) -> None:
                         "backs up; the rest is the best action's mean below it (1: the mean, "
                         f"as in the paper; default: {d.backup_lambda}, 1 for --rollout uniform "
                         "--init none)")
-    p.add_argument("--reuse", action="store_true",
-                   help="keep the subtree between real steps (default: off)")
+    p.add_argument("--reuse", action=argparse.BooleanOptionalAction, default=None,
+                   help="keep the subtree under the real action and observation between steps "
+                        "(default: on, off for --rollout uniform --init none)")
     p.add_argument("--seed", type=seed_int, default=0, help="the seed of every random draw")
     p.add_argument("--threads", type=int_range(1, MAX_THREADS), default=1, metavar="N",
                    help="search each decision on N threads: N trees of --sims/N simulations "

@@ -8,7 +8,8 @@ from sciltl.errors import SciltlError
 
 # The search tree grows by one node per simulation (SEMANTICS §8) and the engine doubles its
 # arrays when full, so a decision of ``sims`` simulations holds at most ``sims + 1`` nodes
-# (plus what ``reuse`` keeps) in arrays of up to twice that. Each node costs
+# (plus what ``reuse`` keeps, never past MAX_TREE_NODES: a search that would pass it drops the
+# kept subtree) in arrays of up to twice that. Each node costs
 # ``33 + 33·|A|`` bytes of node arrays and 16 belief-pool entries of 12 bytes (the engine's
 # reservation; ~6 are used on the drone), so about 390 bytes on the 5-action drone.
 MAX_TREE_NODES = 1 << 24
@@ -47,7 +48,7 @@ class MCTSSettings:
     depth: int = 20
     c: float = 1.0
     rollout: str = "lookahead"      # 'uniform' (Algorithm 1) | 'greedy' | 'lookahead'
-    reuse: bool = False
+    reuse: bool = True              # keep the subtree under the real (action, observation)
     time_budget: float | None = None
     greedy_eps: float = 0.25        # 'greedy' rollouts: chance of a uniform action instead
     lookahead_eps: float = 0.0      # 'lookahead' rollouts: the same
@@ -63,10 +64,10 @@ class MCTSSettings:
     @classmethod
     def paper(cls, **kw: object) -> "MCTSSettings":
         """The paper's Algorithm 1 as it is: uniform rollouts, no node initialisation, the
-        search depth fixed at ``depth``, the mean of returns backed up (``--rollout uniform
-        --init none``)."""
+        search depth fixed at ``depth``, the mean of returns backed up, a fresh tree at each
+        real step (``--rollout uniform --init none``)."""
         base: dict = dict(rollout="uniform", init="none", horizon_depth=False,
-                          backup_lambda=1.0)
+                          backup_lambda=1.0, reuse=False)
         base.update(kw)
         return cls(**base)
 

@@ -707,6 +707,12 @@ class MCTSEngine:
         if self._hook is not None:
             self._apply_hook(0)
 
+    def node_belief(self, node: int = 0) -> SparseBelief:
+        """The belief at a tree node (a copy; node 0 is the root)."""
+        t = self._tree
+        off, n = int(t.node_boff[node]), int(t.node_blen[node])
+        return SparseBelief(t.pool_idx[off:off + n].astype(np.int64), t.pool_p[off:off + n].copy())
+
     def _depth_for(self, dmax: int | None) -> int:
         return self.depth if dmax is None else max(1, min(int(dmax), self.depth))
 
@@ -742,10 +748,8 @@ class MCTSEngine:
         t = self._tree
         if int(t.node_status[node]) != ST_RUNNING:
             return
-        off, n = int(t.node_boff[node]), int(t.node_blen[node])
-        b = SparseBelief(t.pool_idx[off:off + n].astype(np.int64), t.pool_p[off:off + n].copy())
         assert self._hook is not None
-        got = self._hook(b, int(t.node_q[node]))
+        got = self._hook(self.node_belief(node), int(t.node_q[node]))
         if got is None:
             return
         vals = np.asarray(got[0], dtype=np.float64).reshape(-1)
@@ -779,6 +783,10 @@ class MCTSEngine:
         if sims is None and time_budget is None:
             raise ValueError("give a number of simulations or a time budget")
         dm = self._depth_for(dmax)
+        if sims is not None and self.n_nodes > 1 and self.n_nodes + sims > MAX_TREE_NODES:
+            # A subtree kept by advance(reuse=True) must not carry the tree past its limit
+            # (check_limits holds sims + 1 to it): the search starts afresh instead.
+            self.reset(self.node_belief(0), int(self._tree.node_q[0]), dm)
         self._dmax = dm
         done = 0
         wins0 = int(self._tree.fill[2])

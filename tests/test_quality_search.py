@@ -491,21 +491,41 @@ def test_reuse_is_on_in_the_defaults_and_off_in_algorithm_1():
     assert settings_of(p.parse_args(paper)) == MCTSSettings.paper()
 
 
+def _kept_move(eng: MCTSEngine) -> tuple:
+    """What ``advance`` needs to keep the most visited child of the root's chosen action: the
+    action, the child's observation, its belief and DFA state."""
+    t = eng._tree
+    a = eng.best_action()
+    best, v = -1, int(t.act_child[a])
+    while v >= 0:
+        if best < 0 or int(t.node_N[v]) > int(t.node_N[best]):
+            best = v
+        v = int(t.node_sib[v])
+    return a, int(t.node_obs[best]), eng.node_belief(best), int(t.node_q[best])
+
+
 def test_a_kept_subtree_never_carries_the_tree_past_its_limit(monkeypatch):
     """check_limits holds ``sims + 1`` to MAX_TREE_NODES; a subtree kept from the last step
-    must not add to it: a search that would pass the limit starts from a fresh root."""
+    must not add to it: a search that would pass the limit starts from a fresh root. A time
+    budget keeps the subtree while it leaves at least half the cap to fill."""
     import sciltl.runtime.mcts.engine as eng_mod
     m, cl, dfa = _locate()
-    eng = _engine(m, cl, dfa, init="lookahead", n_init=3)
-    x = initial_state(m, cl, dfa)
-    a = eng.search(300)
-    child = eng._find_child(0, a, 0)
-    t = eng._tree
-    assert eng.advance(a, int(t.node_obs[child]), x.belief, int(t.node_q[child]), reuse=True)
-    kept = eng.n_nodes
-    assert kept > 1
-    b0 = eng.node_belief(0)
-    monkeypatch.setattr(eng_mod, "MAX_TREE_NODES", kept + 299)
-    eng.search(300)
-    assert eng.n_nodes <= 301 and sum(eng.root_stats()["visits"]) == 300
-    assert np.array_equal(eng.node_belief(0).p, b0.p)        # the same root, searched afresh
+    for budget in (None, 0.01):
+        for fits in (True, False):
+            eng = _engine(m, cl, dfa, init="lookahead", n_init=3)
+            eng.search(300)
+            assert eng.advance(*_kept_move(eng), reuse=True)
+            kept = eng.n_nodes
+            assert kept > 1
+            b0 = eng.node_belief(0)
+            cap = (kept + 300 if fits else kept + 299) if budget is None \
+                else (2 * kept if fits else 2 * kept - 2)
+            monkeypatch.setattr(eng_mod, "MAX_TREE_NODES", cap)
+            eng.search(300 if budget is None else None, time_budget=budget)
+            visits = sum(eng.root_stats()["visits"])
+            assert eng.n_nodes <= cap
+            if fits:
+                assert visits > eng.last_sims > 0           # the kept simulations count too
+            else:
+                assert visits == eng.last_sims > 0          # the same root, searched afresh
+                assert np.array_equal(eng.node_belief(0).p, b0.p)

@@ -783,9 +783,11 @@ class MCTSEngine:
         if sims is None and time_budget is None:
             raise ValueError("give a number of simulations or a time budget")
         dm = self._depth_for(dmax)
-        if sims is not None and self.n_nodes > 1 and self.n_nodes + sims > MAX_TREE_NODES:
+        room = sims if sims is not None else MAX_TREE_NODES // 2
+        if self.n_nodes > 1 and self.n_nodes + room > MAX_TREE_NODES:
             # A subtree kept by advance(reuse=True) must not carry the tree past its limit
-            # (check_limits holds sims + 1 to it): the search starts afresh instead.
+            # (check_limits holds sims + 1 to it), nor leave a time budget less than half of
+            # it to fill: the search starts afresh instead.
             self.reset(self.node_belief(0), int(self._tree.node_q[0]), dm)
         self._dmax = dm
         done = 0

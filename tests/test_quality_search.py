@@ -529,3 +529,9 @@ def test_a_kept_subtree_never_carries_the_tree_past_its_limit(monkeypatch):
             else:
                 assert visits == eng.last_sims > 0          # the same root, searched afresh
                 assert np.array_equal(eng.node_belief(0).p, b0.p)
+
+
+def test_the_names_of_rollouts_and_inits_are_the_engines():
+    from sciltl.runtime.limits import INIT_NAMES, ROLLOUT_NAMES
+    from sciltl.runtime.mcts.engine import INITS, ROLLOUTS
+    assert set(ROLLOUT_NAMES) == set(ROLLOUTS) and set(INIT_NAMES) == set(INITS)

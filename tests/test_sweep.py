@@ -99,6 +99,10 @@ def test_sweep_on_a_local_cluster_equals_one_process(tmp_path):
     ("file: DRONE\naxes: {sims: [10]\n", "not valid YAML"),
     ("- just a list\n", "a sweep file is a mapping"),
     ("file: DRONE\nfixed: {c: .nan}\naxes: {sims: [10]}\n", "expected a finite number"),
+    ("file: DRONE\nfixed: {c: -1}\naxes: {sims: [10]}\n", "expected a number >= 0"),
+    ("file: DRONE\naxes: {backup_lambda: [0.5, 2]}\n", "expected a number in [0, 1]"),
+    ("file: DRONE\naxes: {init: [oracle]}\n", "expected one of none, lookahead, lookahead2"),
+    ("file: DRONE\naxes: {reuse: [yes please]}\n", "expected true or false"),
 ])
 def test_bad_sweep_files(tmp_path, body, message):
     f = _write(tmp_path, body)
@@ -118,3 +122,50 @@ def test_example_sweep_file_parses():
     plan = load_plan(EXAMPLES / "sweep.yaml")
     assert plan.file == EXAMPLES / "drone.sciltl"
     assert len(plan.points()) == 18 and set(plan.axes) == {"sims", "c", "set.N"}
+    assert (plan.fixed["rollout"], plan.fixed["init"]) == ("uniform", "none")   # Algorithm 1
+
+
+def test_a_sweep_point_has_synths_settings(tmp_path):
+    """A point's settings are those synth's options give: an option the sweep leaves out is
+    synth's default there, Algorithm 1's where the point's rollout is uniform and init none."""
+    import argparse
+
+    from sciltl.cli.common import add_planner, settings_of
+    p = argparse.ArgumentParser()
+    add_planner(p)
+    for argv, opts in [([], {}),
+                       (["--rollout", "uniform", "--init", "none"],
+                        dict(rollout="uniform", init="none")),
+                       (["--rollout", "uniform", "--init", "none", "--reuse"],
+                        dict(rollout="uniform", init="none", reuse=True)),
+                       (["--backup-lambda", "0.25", "--no-reuse", "--horizon-depth", "off"],
+                        dict(backup_lambda=0.25, reuse=False, horizon_depth=False))]:
+        assert MCTSSettings.of_options(**opts) == settings_of(p.parse_args(argv))
+    assert MCTSSettings.of_options() == MCTSSettings()
+    assert MCTSSettings.of_options(rollout="uniform", init="none") == MCTSSettings.paper()
+    with pytest.raises(TypeError, match="unknown"):
+        MCTSSettings.of_options(sim=3)
+    f = _write(tmp_path, """\
+        file: DRONE
+        runs: 3
+        seed: 2
+        fixed: {depth: 10, horizon: 30, sims: 60, rollout: uniform}
+        axes:
+          init: [none, lookahead2]
+    """)
+    assert main(["sweep", str(f), "--out", str(tmp_path / "o"), "--quiet"]) == 0
+    doc = json.loads((tmp_path / "o" / "sweep.json").read_text())
+    c = compile_file(DRONE)
+    for row in doc["rows"]:
+        st = settings_of(p.parse_args(["--rollout", "uniform", "--init", row["init"],
+                                       "--sims", "60", "--depth", "10"]))
+        exp = run_experiment(c.program.model, lower(c.abstraction), c.dfa, st, runs=3, seed=2,
+                             horizon=30)
+        s = exp.summary()
+        assert (row["successes"], row["failures_violated"], row["failures_timeout"]) == \
+            (s["successes"], s["failures"]["violated"], s["failures"]["timeout"])
+        if row["steps_success_mean"] is not None:
+            assert row["steps_success_mean"] == pytest.approx(s["steps_success_mean"])
+    # the two points differ: the sweep did not run the same search twice
+    assert [r["steps_success_mean"] for r in doc["rows"]] != [None, None]
+    assert doc["rows"][0]["steps_success_mean"] != doc["rows"][1]["steps_success_mean"]

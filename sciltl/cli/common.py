@@ -18,7 +18,7 @@ from sciltl.compiler.frontend import CompiledSpec, compile_file
 from sciltl.compiler.labeling import lower
 from sciltl.core.labels import Labeling
 from sciltl.formats.prism import parse_consts
-from sciltl.runtime.limits import MAX_THREADS, MCTSSettings
+from sciltl.runtime.limits import INIT_NAMES, MAX_THREADS, ROLLOUT_NAMES, MCTSSettings
 
 
 class UsageError(Exception):
@@ -177,19 +177,17 @@ def compile_spec(args: argparse.Namespace) -> tuple[CompiledSpec, Labeling]:
 
 
 def settings_of(args: argparse.Namespace) -> MCTSSettings:
-    """The search settings the planner options give. ``--rollout uniform --init none`` is the
-    paper's Algorithm 1 exactly: its search depth stays ``--depth`` near the horizon too, it
-    backs up the mean of returns and searches each step from a fresh tree, unless
-    ``--horizon-depth on``, ``--backup-lambda`` or ``--reuse`` says otherwise."""
-    base = MCTSSettings.paper() if args.rollout == "uniform" and args.init == "none" \
-        else MCTSSettings()
-    hd = base.horizon_depth if args.horizon_depth is None else args.horizon_depth == "on"
-    lam = base.backup_lambda if args.backup_lambda is None else args.backup_lambda
-    reuse = base.reuse if args.reuse is None else bool(args.reuse)
-    return MCTSSettings(sims=args.sims, depth=args.depth, c=args.c, rollout=args.rollout,
-                        reuse=reuse, time_budget=args.time_budget, init=args.init,
-                        n_init=args.n_init, horizon_depth=hd, threads=args.threads,
-                        backup_lambda=float(lam))
+    """The search settings the planner options give (``MCTSSettings.of_options``):
+    ``--rollout uniform --init none`` is the paper's Algorithm 1 exactly, so its search depth
+    stays ``--depth`` near the horizon too, it backs up the mean of returns and searches each
+    step from a fresh tree, unless ``--horizon-depth on``, ``--backup-lambda`` or ``--reuse``
+    says otherwise."""
+    hd = None if args.horizon_depth is None else args.horizon_depth == "on"
+    return MCTSSettings.of_options(
+        sims=args.sims, depth=args.depth, c=args.c, rollout=args.rollout, reuse=args.reuse,
+        time_budget=args.time_budget, init=args.init, n_init=args.n_init, horizon_depth=hd,
+        threads=args.threads,
+        backup_lambda=None if args.backup_lambda is None else float(args.backup_lambda))
 
 
 class Terminated(Exception):
@@ -218,10 +216,10 @@ def add_planner(p: argparse.ArgumentParser) -> None:
     p.add_argument("--c", type=float_range(0.0), default=1.0,
                    help="the UCB1 exploration constant (>= 0)")
     d = MCTSSettings()
-    p.add_argument("--rollout", choices=["uniform", "greedy", "lookahead"], default=d.rollout,
+    p.add_argument("--rollout", choices=ROLLOUT_NAMES, default=d.rollout,
                    help="rollout policy: uniform (the paper's), greedy (toward acceptance) or "
                         "lookahead (the spec-guided one-step lookahead; the default)")
-    p.add_argument("--init", choices=["none", "lookahead", "lookahead2"], default=d.init,
+    p.add_argument("--init", choices=INIT_NAMES, default=d.init,
                    help="node initialisation: none (the paper's Algorithm 1), lookahead "
                         "(a spec-guided one-step prior) or lookahead2 (the same, two steps "
                         "ahead at the root; the default)")

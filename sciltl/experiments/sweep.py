@@ -39,10 +39,9 @@ from sciltl.experiments.executors import ExperimentResult, iter_episodes
 from sciltl.experiments.figures import new_figure, save_figure
 from sciltl.experiments.store import write_json_atomic
 from sciltl.runtime.labeling_eval import compile_labeling
-from sciltl.runtime.limits import MCTSSettings, check_limits
+from sciltl.runtime.limits import INIT_NAMES, ROLLOUT_NAMES, MCTSSettings, check_limits
 
 # The synth options a sweep may set or vary, with their type checks.
-_ROLLOUTS = ("uniform", "greedy")
 _BACKENDS = ("auto", "mona", "native")
 
 
@@ -58,6 +57,16 @@ def _float(v: Any) -> float:
     if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
         raise ValueError("a finite number")
     return float(v)
+
+
+def _in_range(lo: float, hi: float) -> Callable[[Any], float]:
+    def conv(v: Any) -> float:
+        x = _float(v)
+        if not lo <= x <= hi:
+            raise ValueError(f"a number in [{lo:g}, {hi:g}]" if math.isfinite(hi)
+                             else f"a number >= {lo:g}")
+        return x
+    return conv
 
 
 def _pos_float_or_none(v: Any) -> float | None:
@@ -83,12 +92,19 @@ def _bool(v: Any) -> bool:
     return v
 
 
+# A search option's default None is synth's: MCTSSettings.of_options fills it in at each point
+# (Algorithm 1's where the point's rollout is uniform and its init none).
+_D = MCTSSettings()
 OPTIONS: dict[str, tuple[Callable[[Any], Any], Any]] = {
-    "sims": (_int(1), 2000), "depth": (_int(1), 20), "c": (_float, 1.0),
-    "rollout": (_choice(_ROLLOUTS), "uniform"), "reuse": (_bool, False),
+    "sims": (_int(1), _D.sims), "depth": (_int(1), _D.depth),
+    "c": (_in_range(0.0, math.inf), _D.c),
+    "rollout": (_choice(ROLLOUT_NAMES), _D.rollout), "init": (_choice(INIT_NAMES), _D.init),
+    "reuse": (_bool, None), "horizon_depth": (_bool, None),
+    "backup_lambda": (_in_range(0.0, 1.0), None),
     "horizon": (_int(1), 100), "time_budget": (_pos_float_or_none, None),
     "eps": (_float, 1e-9), "backend": (_choice(_BACKENDS), "auto"), "seed": (_int(0), 0),
 }
+_SEARCH = ("sims", "depth", "c", "rollout", "init", "reuse", "horizon_depth", "backup_lambda")
 SCHEMA = "sciltl/sweep/1"        # the JSON Schema kind of sweep.json (docs/json.md)
 _TOP = {"file", "spec", "model", "runs", "seed", "jobs", "scheduler", "fixed", "axes", "out"}
 
@@ -258,9 +274,8 @@ def run_sweep(plan: SweepPlan, jobs: int | None = None, scheduler: str | None = 
                 compiled[key] = (c, m, compile_labeling(lower(c.abstraction, eps=opts["eps"]),
                                                         m.n_states))
             c, m, cl = compiled[key]
-            settings = MCTSSettings(sims=opts["sims"], depth=opts["depth"], c=opts["c"],
-                                    rollout=opts["rollout"], reuse=opts["reuse"],
-                                    time_budget=opts["time_budget"])
+            settings = MCTSSettings.of_options(
+                **{k: opts[k] for k in _SEARCH}, time_budget=opts["time_budget"])
             check_limits(m, settings)
             t0 = time.perf_counter()
             if engine is not None:

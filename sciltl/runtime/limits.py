@@ -1,7 +1,8 @@
 """Search settings and the limits every planner checks before it allocates (SEMANTICS §8)."""
 from __future__ import annotations
 
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
+from typing import Any
 
 from sciltl.core.model import Model
 from sciltl.errors import SciltlError
@@ -21,6 +22,10 @@ MAX_THREADS = 256
 # on the benchmark problems and the drone (A·Z ≤ 36: 14 steps or more, past their horizons or
 # the depth of 20); an observation-heavy model gets fewer (hallway, 5 × 21: 4).
 EVERY_STEP = 1 << 30
+# The rollout policies and node initialisations by name (``mcts.engine.ROLLOUTS`` and
+# ``INITS`` map the same names to the kernels' codes; a test keeps them equal).
+ROLLOUT_NAMES = ("uniform", "greedy", "lookahead")
+INIT_NAMES = ("none", "lookahead", "lookahead2")
 LOOKAHEAD_POSTERIORS = 512
 
 
@@ -70,6 +75,20 @@ class MCTSSettings:
                           backup_lambda=1.0, reuse=False)
         base.update(kw)
         return cls(**base)
+
+    @classmethod
+    def of_options(cls, **opts: Any) -> "MCTSSettings":
+        """The settings that synth's options give: an option left unset (None) falls back to
+        Algorithm 1's (``paper()``) when ``rollout`` is 'uniform' and ``init`` 'none', and to
+        the defaults otherwise (the one rule of ``sciltlc synth``, ``run`` and ``sweep``)."""
+        fields = cls.__dataclass_fields__
+        unknown = sorted(set(opts) - set(fields))
+        if unknown:
+            raise TypeError(f"unknown search settings: {', '.join(unknown)}")
+        given = {k: v for k, v in opts.items() if v is not None}
+        d = cls()
+        paper = given.get("rollout", d.rollout) == "uniform" and given.get("init", d.init) == "none"
+        return replace(cls.paper() if paper else d, **given)
 
     def as_dict(self) -> dict:
         """The settings as a plain dict (for JSON)."""

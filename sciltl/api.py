@@ -32,8 +32,10 @@ def solve_file(path: str, spec: str | None = None, horizon: int | None | str = 1
 def controller(spec: CompiledSpec, seed: int = 0, settings: MCTSSettings | None = None,
                **options: Any) -> Controller:
     """An online controller for a compiled spec: ``options`` are ``MCTSSettings`` fields
-    (``sims``, ``depth``, ``c``, ``rollout``, ...), or pass ``settings``."""
-    s = settings if settings is not None else MCTSSettings(**options)
+    (``sims``, ``depth``, ``c``, ``rollout``, ...), read as synth reads its options
+    (``MCTSSettings.of_options``: ``rollout="uniform", init="none"`` is Algorithm 1 exactly),
+    or pass ``settings``."""
+    s = settings if settings is not None else MCTSSettings.of_options(**options)
     if settings is not None and options:
         raise TypeError("give either settings or keyword options, not both")
     return Controller.from_settings(spec.program.model, lower(spec.abstraction), spec.dfa, s,

@@ -2,6 +2,8 @@
 prior and rollout, horizon-aware depth, root statistics and the warnings built on them."""
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -535,3 +537,13 @@ def test_the_names_of_rollouts_and_inits_are_the_engines():
     from sciltl.runtime.limits import INIT_NAMES, ROLLOUT_NAMES
     from sciltl.runtime.mcts.engine import INITS, ROLLOUTS
     assert set(ROLLOUT_NAMES) == set(ROLLOUTS) and set(INIT_NAMES) == set(INITS)
+
+
+def test_the_python_controller_reads_options_as_synth_does():
+    import sciltl
+    tiger_spec = sciltl.compile_file(str(Path(__file__).parents[1] / "examples" / "tiger.sciltl"))
+    paper = sciltl.controller(tiger_spec, sims=50, rollout="uniform", init="none")
+    assert paper.settings == MCTSSettings.paper(sims=50)
+    assert sciltl.controller(tiger_spec, sims=50).settings == MCTSSettings(sims=50)
+    with pytest.raises(TypeError, match="unknown search settings: simz"):
+        sciltl.controller(tiger_spec, simz=50)

@@ -186,8 +186,7 @@ def settings_of(args: argparse.Namespace) -> MCTSSettings:
     return MCTSSettings.of_options(
         sims=args.sims, depth=args.depth, c=args.c, rollout=args.rollout, reuse=args.reuse,
         time_budget=args.time_budget, init=args.init, n_init=args.n_init, horizon_depth=hd,
-        threads=args.threads,
-        backup_lambda=None if args.backup_lambda is None else float(args.backup_lambda))
+        threads=args.threads, backup_lambda=args.backup_lambda)
 
 
 class Terminated(Exception):

@@ -22,8 +22,8 @@ MAX_THREADS = 256
 # on the benchmark problems and the drone (A·Z ≤ 36: 14 steps or more, past their horizons or
 # the depth of 20); an observation-heavy model gets fewer (hallway, 5 × 21: 4).
 EVERY_STEP = 1 << 30
-# The rollout policies and node initialisations by name (``mcts.engine.ROLLOUTS`` and
-# ``INITS`` map the same names to the kernels' codes; a test keeps them equal).
+# The rollout policies and node initialisations by name, in the order of the kernels' codes
+# (``mcts.engine.ROLLOUTS`` and ``INITS`` number them so).
 ROLLOUT_NAMES = ("uniform", "greedy", "lookahead")
 INIT_NAMES = ("none", "lookahead", "lookahead2")
 LOOKAHEAD_POSTERIORS = 512

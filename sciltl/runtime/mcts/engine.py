@@ -35,7 +35,8 @@ from sciltl.core.model import Model
 from sciltl.runtime.belief import SparseBelief
 from sciltl.runtime.labeling_eval import (
     P_ATOM, P_CONST, P_NOT, P_OR, CompiledLabeling, compile_labeling)
-from sciltl.runtime.limits import EVERY_STEP, LOOKAHEAD_POSTERIORS, MAX_TREE_NODES
+from sciltl.runtime.limits import (EVERY_STEP, INIT_NAMES, LOOKAHEAD_POSTERIORS,
+                                   MAX_TREE_NODES, ROLLOUT_NAMES)
 import sciltl.runtime.mcts.aot as aot
 import sciltl.runtime.mcts.kernels as _kernels
 from sciltl.runtime.mcts.kernels import (
@@ -70,10 +71,12 @@ __all__ = ["INITS", "ROLLOUTS", "ST_ACCEPT", "ST_RUNNING", "ST_STUCK", "ST_TRAP"
            "MCTSEngine", "compiled_letter", "compiled_update", "dfa_arrays", "heur_arrays",
            "labeling_arrays", "model_arrays", "seed_state"]
 
-ROLLOUTS = {"uniform": 0, "greedy": 1, "lookahead": 2}
-# Built-in node initialisations (the paper's ⟨V̂_init, N_init⟩ hook): none (Algorithm 1) or the
-# one-step spec-guided lookahead (kernels._init_node).
-INITS = {"none": 0, "lookahead": 1, "lookahead2": 2}
+# The kernels' codes of the rollout policies (0 uniform, 1 greedy, 2 lookahead) and of the
+# built-in node initialisations (the paper's ⟨V̂_init, N_init⟩ hook: 0 none, Algorithm 1; 1 the
+# one-step spec-guided lookahead, kernels._init_node; 2 the same, two steps at the root), in
+# the order of the names the settings and the command line take.
+ROLLOUTS = {name: code for code, name in enumerate(ROLLOUT_NAMES)}
+INITS = {name: code for code, name in enumerate(INIT_NAMES)}
 # A node initialisation given from Python: (belief, DFA state) -> (V̂_init per action, N_init
 # per action), or None to leave the node as Algorithm 1 does.
 InitHook = Callable[[SparseBelief, int], "tuple[np.ndarray, np.ndarray] | None"]

@@ -10,6 +10,11 @@ from sciltl.errors import SciltlError
 from sciltl.runtime.labeling_eval import eval_prop, letter_of
 
 
+def dense_O(model: Model) -> np.ndarray:
+    """The observation probabilities as one dense ``(A, S, Z)`` array: ``O[a, s', o]``."""
+    return np.asarray(model.O, dtype=np.float64)
+
+
 def update_dense(model: Model, b: np.ndarray, a: int, o: int) -> np.ndarray:
     """Reference dense update, straight from the formula of SEMANTICS §3 (for tests).
 

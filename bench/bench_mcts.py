@@ -140,16 +140,28 @@ def embedded(N: int = 4, S: int = 65536):
         indices.append(np.concatenate([idx[:off], m.T_indices[a][block] + off,
                                        idx[off + n:]]).astype(np.int32))
         probs.append(np.concatenate([pr[:off], m.T_probs[a][block], pr[off + n:]]))
-    O = np.zeros((A, S, m.n_obs))
-    O[:, :, m.n_obs - 1] = 1.0
-    O[:, off:off + n, :] = m.O
+    # Observations the same way, row by row (no dense A·S·Z table): the unreached states
+    # observe the last observation surely, the drone's keep their rows.
+    o_indptr, o_indices, o_probs = [], [], []
+    last = np.full(S, m.n_obs - 1, np.int32)
+    for a in range(A):
+        ip = np.asarray(m.O_indptr[a], dtype=np.int64)
+        deg = np.ones(S, np.int64)
+        deg[off:off + n] = np.diff(ip)
+        o_indptr.append(np.concatenate([[0], np.cumsum(deg)]))
+        block = slice(ip[0], ip[-1])
+        o_indices.append(np.concatenate([last[:off], m.O_indices[a][block],
+                                         last[off + n:]]).astype(np.int32))
+        o_probs.append(np.concatenate([np.ones(off), m.O_probs[a][block],
+                                       np.ones(S - off - n)]))
     init = np.zeros(S)
     init[off:off + n] = m.init
     values = np.zeros((S, m.values.shape[1]), np.int32)
     values[off:off + n] = m.values
     big = dataclasses.replace(m, name=m.name + "-embedded", values=values,
                               T_indptr=np.stack(indptr), T_indices=indices, T_probs=probs,
-                              O=O, init=init, available=None)
+                              O_indptr=np.stack(o_indptr), O_indices=o_indices,
+                              O_probs=o_probs, init=init, available=None)
     # The labeling on the new numbering: an extreme atom over every state stays one.
     state_of = np.repeat(np.arange(n), np.diff(cl.inv_ptr)) + off
     inv_ptr = np.zeros(S + 1, np.int64)

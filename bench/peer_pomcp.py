@@ -3,8 +3,8 @@
     python bench/peer_pomcp.py            # 4x4, 8x8, 16x16: POMCP and our engine, side by side
     python bench/peer_pomcp.py --n 8
 
-The pomdp_py models are built generically from our compiled ``Model`` arrays (CSR transitions,
-``O[a, s', o]``, the initial distribution), so POMCP plans on exactly the POMDP our engine plans
+The pomdp_py models are built generically from our compiled ``Model`` arrays (CSR transitions
+and observations, the initial distribution), so POMCP plans on exactly the POMDP our engine plans
 on: 2000 simulations per decision from the prior, depth 20, UCB constant 1, uniform random
 rollouts. POMCP cannot express a belief-labelled objective (its rewards are on hidden states),
 so it gets a state-based stand-in: reward 1 on a transition into a state where the DFA's
@@ -102,12 +102,15 @@ def build_agent(model, reward_states: np.ndarray, n_particles: int = 2000, seed:
         for s in range(model.n_states):
             lo, hi = int(ptr[s]), int(ptr[s + 1])
             succ[a][s] = ([states[j] for j in idx[lo:hi]], list(np.cumsum(pr[lo:hi])))
+    # Observation rows straight from the model's CSR (its positive entries): nothing of size
+    # A·S·Z is built for a big model; obs_p[a][s'] answers probability() by one look-up.
     obs = [[None] * model.n_states for _ in range(A)]
+    obs_p: list[list[dict[int, float]]] = [[] for _ in range(A)]
     for a in range(A):
         for s in range(model.n_states):
-            row = model.O[a, s]
-            nz = np.flatnonzero(row > 0)
-            obs[a][s] = ([observations[o] for o in nz], list(np.cumsum(row[nz])))
+            nz, p = model.obs_row(a, s)
+            obs[a][s] = ([observations[o] for o in nz], list(np.cumsum(p)))
+            obs_p[a].append(dict(zip(nz.tolist(), p.tolist())))
     good = np.zeros(model.n_states, bool)
     good[reward_states] = True
     good = good.tolist()
@@ -133,7 +136,7 @@ def build_agent(model, reward_states: np.ndarray, n_particles: int = 2000, seed:
             return draw(obs[action.i][next_state.i])
 
         def probability(self, observation, next_state, action):
-            return float(model.O[action.i, next_state.i, observation.i])
+            return obs_p[action.i][next_state.i].get(observation.i, 0.0)
 
         def get_all_observations(self):
             return observations

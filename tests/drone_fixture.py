@@ -17,7 +17,7 @@ import numpy as np
 
 from sciltl.core.dfa import DFA
 from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom
-from sciltl.core.model import Model
+from sciltl.core.model import Model, obs_from_dense
 
 ACTIONS = ("N", "S", "E", "W", "X")
 OBSERVATIONS = ("SW", "NW", "NE", "SE", "None")
@@ -90,18 +90,16 @@ def drone_model(N: int = 4, target_stays: bool = False, view: str = "3x3") -> Mo
         T_indptr[a] = ptr
         T_indices.append(np.array(idx, dtype=np.int32))
         T_probs.append(np.array(pr, dtype=np.float64))
-    Z = len(OBSERVATIONS)
-    O1 = np.zeros((S, Z))
+    # One observation row per state, the same under every action: CSR, observations ascending.
+    orow: list[list[tuple[int, float]]] = [[] for _ in range(S)]
     for d in cells:
         for t in cells:
             dist = _quadrant_obs(t[0] - d[0], t[1] - d[1], view)
-            row = O1[sid(d, t)]
-            if dist is None:
-                row[4] = 1.0
-            else:
-                for o, p in dist.items():
-                    row[o] = p
-    O = np.broadcast_to(O1, (A, S, Z)).copy()
+            orow[sid(d, t)] = sorted(dist.items()) if dist is not None else [(4, 1.0)]
+    O_ptr = np.zeros(S + 1, dtype=np.int64)
+    np.cumsum([len(r) for r in orow], out=O_ptr[1:])
+    O_idx = np.array([o for r in orow for o, _ in r], dtype=np.int32)
+    O_pr = np.array([p for r in orow for _, p in r], dtype=np.float64)
     init = np.zeros(S)
     corners = {(0, 0), (0, N - 1), (N - 1, 0), (N - 1, N - 1)}
     starts = [t for t in cells if t not in corners]
@@ -110,7 +108,9 @@ def drone_model(N: int = 4, target_stays: bool = False, view: str = "3x3") -> Mo
     return Model(name=f"drone{N}x{N}", var_names=("dx", "dy", "tx", "ty"),
                  domains=tuple(tuple(range(N)) for _ in range(4)), values=values,
                  actions=ACTIONS, observations=OBSERVATIONS, T_indptr=T_indptr,
-                 T_indices=T_indices, T_probs=T_probs, O=O, init=init,
+                 T_indices=T_indices, T_probs=T_probs,
+                 O_indptr=np.tile(O_ptr, (A, 1)), O_indices=[O_idx.copy() for _ in range(A)],
+                 O_probs=[O_pr.copy() for _ in range(A)], init=init,
                  meta={"N": N, "target_stays": target_stays, "view": view})
 
 
@@ -152,7 +152,7 @@ def dense_model(T: np.ndarray, O: np.ndarray, init: np.ndarray, name: str = "m",
                  actions=actions or tuple(f"a{i}" for i in range(A)),
                  observations=observations or tuple(f"o{i}" for i in range(Z)),
                  T_indptr=T_indptr, T_indices=T_indices, T_probs=T_probs,
-                 O=np.ascontiguousarray(O, dtype=np.float64),
+                 **obs_from_dense(O),
                  init=np.asarray(init, dtype=np.float64), available=available)
 
 
@@ -164,3 +164,13 @@ def tiger(accuracy: float = 0.85) -> Model:
                   [[0.5, 0.5], [0.5, 0.5]]])
     return dense_model(T, O, np.array([0.5, 0.5]), "tiger", ("listen", "wait"),
                        ("hear-left", "hear-right"))
+
+
+def obs_column(model: Model, a: int, o: int) -> np.ndarray:
+    """``O(a, ·, o)`` over every state as one ``(S,)`` vector, read off the CSR rows (what the
+    dense ``O[a, :, o]`` was; costs the action's stored entries, not ``S·Z``)."""
+    col = np.zeros(model.n_states)
+    rows = np.repeat(np.arange(model.n_states), np.diff(model.O_indptr[a]))
+    hit = model.O_indices[a] == o
+    col[rows[hit]] = model.O_probs[a][hit]
+    return col

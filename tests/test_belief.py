@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings, strategies as st
 
-from drone_fixture import dense_model, drone, drone_dfa, tiger
+from drone_fixture import dense_model, drone, drone_dfa, obs_column, tiger
 from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom, holds
 from sciltl.core.ltl import And, Eventually, Not, Prop, Until
-from sciltl.core.model import Model
+from sciltl.core.model import Model, obs_from_dense
 from sciltl.errors import SciltlError
 from sciltl.runtime.belief import (SparseBelief, _segment_sums, initial_belief,
                                    observation_probs, predict, successors, update)
@@ -19,7 +19,7 @@ from sciltl.runtime.labeling_eval import (atom_values, batch_atom_values, batch_
                                           compile_labeling, flatten_prop, letter, run_programs)
 from sciltl.runtime.mcts import engine as mcts
 from sciltl.runtime.product import ACCEPTED, RUNNING, VIOLATED, dfa_distance, initial_state, step
-from sciltl.testing.dense import atom_values_dense, letter_dense, update_dense
+from sciltl.testing.dense import atom_values_dense, dense_O, letter_dense, update_dense
 from sciltl.testing.semantics import eval_finite
 
 
@@ -85,7 +85,7 @@ def test_drone_model_rows_are_distributions():
         for a in range(m.n_actions):
             sums = np.add.reduceat(m.T_probs[a], m.T_indptr[a][:-1])
             assert np.allclose(sums, 1.0)
-        assert np.allclose(m.O.sum(axis=2), 1.0)
+        assert np.allclose(dense_O(m).sum(axis=2), 1.0)
         assert m.init.sum() == pytest.approx(1.0)
 
 
@@ -334,7 +334,7 @@ def _update_before_the_refactor(model: Model, b: SparseBelief, a: int, o: int):
     mass = np.bincount(inv, weights=w, minlength=uniq.size)
     keep = mass > 0.0
     pidx, pp = uniq[keep], mass[keep]
-    joint = pp * model.O[a, pidx, o]
+    joint = pp * obs_column(model, a, o)[pidx]
     norm = float(joint.sum())
     if not norm > 0.0:
         return None
@@ -357,7 +357,7 @@ def _sparse_model(rng, S: int, A: int, Z: int, fanout: int) -> Model:
     init[0] = 1.0
     return Model("sparse", ("s",), (tuple(range(S)),), np.arange(S, dtype=np.int32)[:, None],
                  tuple(f"a{i}" for i in range(A)), tuple(f"o{i}" for i in range(Z)), indptr,
-                 idx, probs, obs, init)
+                 idx, probs, **obs_from_dense(obs), init=init)
 
 
 def test_update_is_bit_for_bit_what_it_was():

@@ -7,6 +7,7 @@ import pytest
 from sciltl.api import solve_spec
 from sciltl.compiler.frontend import compile_file, compile_text
 from sciltl.errors import SciltlError
+from sciltl.testing.dense import dense_O
 
 from conftest import EXAMPLES
 
@@ -33,8 +34,8 @@ def test_a_family_grows_with_its_constant():
     assert m.n_states == 5 and len(m.actions) == 10
     # Every member observes with its own index: ping[4] echoes only on fault 4.
     a = m.actions.index("ping[4]")
-    assert m.O[a, 4, m.observations.index("echo")] == pytest.approx(0.9)
-    assert m.O[a, 0, m.observations.index("echo")] == 0.0
+    assert m.obs_prob(a, 4, m.observations.index("echo")) == pytest.approx(0.9)
+    assert m.obs_prob(a, 0, m.observations.index("echo")) == 0.0
 
 
 FAM = """pomdp f { var x : 0..2; action ping[j in 0..2] { } observations e, s;
@@ -47,7 +48,8 @@ def test_observe_after_one_member_and_errors():
     c = compile_text(FAM.replace("OBSERVE", "observe after ping[1] { otherwise => e; }\n"
                                             "observe { otherwise => s; }"))
     m = c.program.model
-    assert m.O[1, :, 0].tolist() == [1.0, 1.0, 1.0] and m.O[0, :, 1].tolist() == [1.0] * 3
+    m_O = dense_O(m)
+    assert m_O[1, :, 0].tolist() == [1.0, 1.0, 1.0] and m_O[0, :, 1].tolist() == [1.0] * 3
     with pytest.raises(SciltlError, match=r"`ping\[5\]` is not in the family `ping`"):
         compile_text(FAM.replace("OBSERVE", "observe after ping[5] { otherwise => e; }\n"
                                             "observe { otherwise => s; }"))

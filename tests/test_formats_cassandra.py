@@ -1,6 +1,8 @@
-"""The ``.POMDP`` writer: read -> write -> read gives the same arrays bit for bit (every shared
-``.POMDP`` file and ours), rewards kept as the file says them, and ``sciltlc model export --to
-pomdp`` on sciltl's own (factored) models."""
+"""The ``.POMDP`` reader and writer: read -> write -> read gives the same arrays bit for bit
+(every shared ``.POMDP`` file and ours), rewards kept as the file says them, ``sciltlc model
+export --to pomdp`` on sciltl's own (factored) models; the observation table read into its
+non-zeros with the format's overriding (the last write wins, wildcards included) and the bits a
+dense table gave, its memory following the non-zeros."""
 from __future__ import annotations
 
 import io
@@ -14,8 +16,9 @@ from sciltl.cli import main
 from sciltl.compiler.check.checker import check_file
 from sciltl.core.model import Model
 from sciltl.formats import load_model
-from sciltl.formats.cassandra import load_cassandra, parse_cassandra
+from sciltl.formats.cassandra import _pairwise_sums, load_cassandra, parse_cassandra
 from sciltl.formats.cassandra_write import DEFAULT_DISCOUNT, write_cassandra
+from sciltl.testing.dense import dense_O
 
 from conftest import EXAMPLES, ROOT
 
@@ -26,10 +29,12 @@ OURS = sorted((ROOT / "tests" / "data").glob("[!e]*.POMDP")) + [EXAMPLES / "mode
 
 
 def arrays(m: Model) -> dict[str, object]:
-    """What two models must agree on: names, domains, states, T (CSR), O, the initial belief."""
+    """What two models must agree on: names, domains, states, T and O (CSR), the initial
+    belief."""
     return {"names": (m.var_names, m.domains, m.actions, m.observations), "values": m.values,
-            "init": m.init, "O": m.O, "T_indptr": m.T_indptr,
-            **{f"T{a}": (m.T_indices[a], m.T_probs[a]) for a in range(m.n_actions)}}
+            "init": m.init, "T_indptr": m.T_indptr, "O_indptr": m.O_indptr,
+            **{f"T{a}": (m.T_indices[a], m.T_probs[a]) for a in range(m.n_actions)},
+            **{f"O{a}": (m.O_indices[a], m.O_probs[a]) for a in range(m.n_actions)}}
 
 
 def assert_same_arrays(m1: Model, m2: Model) -> None:
@@ -134,7 +139,7 @@ def test_export_of_a_sciltl_model(name, tmp_path, capsys):
     m = check_file(EXAMPLES / f"{name}.sciltl").model
     back = load_model(out)
     assert back.n_states == m.n_states and back.observations == m.observations
-    assert np.array_equal(back.init, m.init) and np.array_equal(back.O, m.O)
+    assert np.array_equal(back.init, m.init) and np.array_equal(dense_O(back), dense_O(m))
     for a in range(m.n_actions):
         for s in range(m.n_states):
             lo, hi = m.T_indptr[a, s], m.T_indptr[a, s + 1]
@@ -168,7 +173,7 @@ def test_names_that_are_not_identifiers_become_numbers(tmp_path):
     assert any("`x` is not named" in n for n in notes)
     back = parse_cassandra(text)
     assert back.actions == ("0", "1")
-    assert np.array_equal(back.O, m.O) and np.array_equal(back.init, m.init)
+    assert np.array_equal(dense_O(back), dense_O(m)) and np.array_equal(back.init, m.init)
 
 
 def test_export_format_options(tmp_path, capsys):
@@ -183,3 +188,182 @@ def test_export_format_options(tmp_path, capsys):
     assert main(["model", "export", src, "--discount", "0.5", "-o",
                  str(tmp_path / "x.pomdp")]) == 0
     assert (tmp_path / "x.pomdp").read_text().count("discount: 0.5\n") == 1
+
+
+# -- the observation table: the format's overriding, read into the non-zeros ---------------------
+
+def test_later_observation_entries_override_earlier_ones():
+    text = ("states: 3\nactions: 2\nobservations: 3\nT: * identity\n"
+            "O: * : * : * 0.5\n"           # every entry, both actions
+            "O: * uniform\n"                # replaces both matrices
+            "O: 0 identity\n"               # replaces action 0's: zeros off the diagonal
+            "O: 1 : 0 1 0 0\n"              # a row: its zeros override the uniform
+            "O: 1 : 1 : * 0.0\n"            # zeros over a whole row clear it ...
+            "O: 1 : 1 : 2 1.0\n"            # ... and one entry refills it
+            "O: 1 : 2 : 0 0.5\nO: 1 : 2 : 1 0.5\nO: 1 : 2 : 2 0\n"   # an explicit zero
+            "O: 0 : * : 0 0.0\nO: 0 : 0 : 0 1\n")   # a wildcard zero, then one entry back
+    m = parse_cassandra(text)
+    want = np.array([[[1, 0, 0], [0, 1, 0], [0, 0, 1]],
+                     [[1, 0, 0], [0, 0, 1], [0.5, 0.5, 0]]])
+    assert np.array_equal(dense_O(m), want)
+    # Only the non-zeros are stored: a zero written explicitly leaves no entry.
+    assert m.obs_nnz == 7
+    assert m.obs_row(1, 2)[0].tolist() == [0, 1] and m.obs_row(1, 0)[0].tolist() == [0]
+    assert all((p > 0).all() for p in m.O_probs)
+
+
+def _dense_reading(A: int, S: int, Z: int, ops: list[tuple]) -> np.ndarray:
+    """The observation table as the reader built it when it was dense: every entry written
+    into an (A, S, Z) array in file order, then the rows within RENORM_TOL rescaled."""
+    O = np.zeros((A, S, Z))
+
+    def sel(x: int | None) -> slice | int:
+        return slice(None) if x is None else x
+
+    for op in ops:
+        if op[0] == "entry":
+            O[sel(op[1]), sel(op[2]), sel(op[3])] = op[4]
+        elif op[0] == "row":
+            O[sel(op[1]), sel(op[2]), :] = 1.0 / Z if isinstance(op[3], str) else op[3]
+        elif isinstance(op[3], np.ndarray):
+            O[sel(op[1])] = op[3]
+        else:
+            O[sel(op[1])] = 1.0 / Z if op[3] == "uniform" else np.eye(S)
+    osum = O.sum(axis=2)
+    dev = np.abs(osum - 1.0)
+    fix = (dev <= 1e-5) & (dev > 1e-9) & (O >= 0).all(axis=2)
+    O[fix] /= osum[fix][:, None]
+    return O
+
+
+def _random_reading(rng: np.random.Generator) -> tuple[int, int, int, list[tuple], str]:
+    """A random file's observation entries of every form, as operations and as text."""
+    S, A = int(rng.integers(1, 6)), int(rng.integers(1, 4))
+    Z = int(rng.choice([1, 2, 3, 8, 9, 17, 129, 300])) if rng.random() < 0.8 else S
+    lines = [f"states: {S}", f"actions: {A}", f"observations: {Z}", "T: * identity"]
+    ops: list[tuple] = []
+
+    def ref(n: int) -> int | None:
+        return None if rng.random() < 0.3 else int(rng.integers(n))
+
+    def lab(x: int | None) -> str:
+        return "*" if x is None else str(x)
+
+    def row() -> np.ndarray:
+        v = np.zeros(Z)
+        at = rng.choice(Z, int(rng.integers(1, min(Z, 150) + 1)), replace=False)
+        w = rng.random(at.size)
+        v[at] = np.round(w / w.sum(), int(rng.choice([3, 6, 7, 17])))
+        return v
+
+    def nums(v: np.ndarray) -> str:
+        return " ".join(repr(float(x)) if x else "0" for x in v)
+
+    for _ in range(int(rng.integers(1, 10))):
+        a, s, kind = ref(A), ref(S), rng.random()
+        if kind < 0.4:
+            o = ref(Z)
+            p = float(rng.choice([0.0, 0.0, 1.0, 0.5, 0.333333, 0.1]))
+            ops.append(("entry", a, s, o, p))
+            lines.append(f"O: {lab(a)} : {lab(s)} : {lab(o)} {p!r}")
+        elif kind < 0.6:
+            v = row()
+            ops.append(("row", a, s, v))
+            lines.append(f"O: {lab(a)} : {lab(s)} {nums(v)}")
+        elif kind < 0.7:
+            ops.append(("row", a, s, "uniform"))
+            lines.append(f"O: {lab(a)} : {lab(s)} uniform")
+        elif kind < 0.8 or (kind < 0.9 and S != Z):
+            ops.append(("matrix", a, None, "uniform"))
+            lines.append(f"O: {lab(a)} uniform")
+        elif kind < 0.9:
+            ops.append(("matrix", a, None, "identity"))
+            lines.append(f"O: {lab(a)} identity")
+        else:
+            mat = np.stack([row() for _ in range(S)])
+            ops.append(("matrix", a, None, mat))
+            lines += [f"O: {lab(a)}"] + [nums(r) for r in mat]
+    return A, S, Z, ops, "\n".join(lines) + "\n"
+
+
+def test_the_observation_table_has_the_bits_of_the_dense_reading():
+    """Random files with every form of O: entry, overriding each other: the sparse table is the
+    dense one, bit for bit (rows rescaled within RENORM_TOL included), or the file is refused
+    where the dense table had a row that is not a distribution."""
+    from sciltl.errors import SciltlError
+    rng = np.random.default_rng(25)
+    loaded = rescaled = 0
+    for _ in range(400):
+        A, S, Z, ops, text = _random_reading(rng)
+        want = _dense_reading(A, S, Z, ops)
+        try:
+            m = parse_cassandra(text)
+        except SciltlError:
+            assert (np.abs(want.sum(axis=2) - 1.0) > 1e-9).any() or (want < 0).any(), text
+            continue
+        loaded += 1
+        rescaled += any("observation rows" in n for n in m.meta["notes"])
+        got = dense_O(m)
+        assert got.tobytes() == want.tobytes(), text
+        assert all((p != 0).all() for p in m.O_probs)
+    assert loaded > 40 and rescaled > 5, (loaded, rescaled)
+
+
+@pytest.mark.parametrize("Z", [1, 5, 8, 9, 64, 127, 128, 129, 300, 1000, 8193, 65536])
+def test_row_sums_from_the_non_zeros_have_the_dense_sums_bits(Z):
+    # numpy sums a row pairwise, so the order of the additions depends on where the non-zeros
+    # are: the sums from the non-zeros alone must still be the dense rows' sums, bit for bit.
+    rng = np.random.default_rng(Z)
+    R = max(1, min(300, 2_000_000 // Z))
+    dense = np.zeros((R, Z))
+    for r in range(R):
+        at = rng.random(Z) < float(rng.choice([0.01, 0.1, 0.5, 1.0]))
+        dense[r, at] = rng.random(int(at.sum())) * float(rng.choice([1e-3, 1.0, 1e3]))
+    row, col = np.nonzero(dense)
+    rows, sums = _pairwise_sums(row, col, dense[row, col], 0, Z)
+    assert np.array_equal(rows, np.flatnonzero(dense.any(axis=1)))
+    assert sums.tobytes() == dense.sum(axis=1)[rows].tobytes()
+
+
+def _sparse_file(S: int, Z: int) -> str:
+    # Every row one observation, through wildcards, an override and a wildcard zero.
+    return (f"states: {S}\nactions: 4\nobservations: {Z}\nT: * identity\n"
+            "O: * : * : 0 1.0\nO: 1 : * : 0 0.0\nO: 1 : * : 1 1.0\n")
+
+
+def test_a_sparse_model_past_the_old_dense_limit_loads():
+    # 20,000 states x 4 actions x 100 observations = 8,000,000 entries, past the old limit of
+    # 4,194,304 on A·S·Z; 80,000 non-zeros, each written as its own line.
+    S, A, Z = 20000, 4, 100
+    obs = [[(7 * s + a) % Z for s in range(S)] for a in range(A)]
+    text = (f"states: {S}\nactions: {A}\nobservations: {Z}\nT: * identity\n"
+            + "".join(f"O: {a} : {s} : {obs[a][s]} 1.0\n" for a in range(A) for s in range(S)))
+    m = parse_cassandra(text, "big.POMDP")
+    assert m.obs_nnz == A * S
+    # 12 bytes an entry (an int32 observation, a float64) and 8 a row pointer: 1.6 MB, where
+    # the dense table was 64 MB.
+    held = m.O_indptr.nbytes + sum(i.nbytes + p.nbytes for i, p in zip(m.O_indices, m.O_probs))
+    assert held == A * S * 12 + A * (S + 1) * 8
+    for a, s in ((0, 0), (1, 7), (2, 12345), (3, S - 1)):
+        assert m.obs_row(a, s)[0].tolist() == [obs[a][s]]
+        assert m.obs_prob(a, s, obs[a][s]) == 1.0
+    w = parse_cassandra(_sparse_file(S, Z), "wild.POMDP")
+    assert w.obs_nnz == A * S and w.obs_row(1, 5)[0].tolist() == [1]
+
+
+def test_reading_memory_follows_the_non_zeros_not_the_observations():
+    # The same 4,000 non-zeros over 100 or 50,000 observations: the dense table was 3.2 MB and
+    # 1.6 GB; the reader's peak differs by the observations' names only (~2.7 MB). (Python's
+    # allocations are traced one by one: a small model keeps this quick.)
+    import tracemalloc
+    peaks = []
+    for Z in (100, 50000):
+        text = _sparse_file(1000, Z)
+        tracemalloc.start()
+        try:
+            m = parse_cassandra(text, "wild.POMDP")
+            peaks.append(tracemalloc.get_traced_memory()[1])
+        finally:
+            tracemalloc.stop()
+        assert m.obs_nnz == 4000
+    assert peaks[1] - peaks[0] < 8 * 2 ** 20, peaks

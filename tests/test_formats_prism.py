@@ -6,7 +6,9 @@ from __future__ import annotations
 
 import builtins
 import json
+import os
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,7 +16,8 @@ import pytest
 from sciltl.cli import main
 from sciltl.compiler.check.checker import check_file
 from sciltl.errors import CommandLineError, SciltlError
-from sciltl.formats import load_model
+from sciltl.formats import load_model, prism
+from sciltl.testing.dense import dense_O
 
 from conftest import ROOT
 
@@ -92,9 +95,10 @@ def test_variables_and_transitions_of_two_modules():
     reachable = {k[1] for k in got}
     assert got == pytest.approx({k: v for k, v in want.items() if k[1] in reachable})
     # Each state shows its own observation, whatever the action.
+    O = dense_O(m)
     for s in range(m.n_states):
         o = m.observations.index(f"s={m.domains[1][m.values[s, 1]]}")
-        assert (m.O[:, s, o] == 1.0).all()
+        assert (O[:, s, o] == 1.0).all()
 
 
 def test_booleans_globals_and_unlabelled_commands():
@@ -181,7 +185,7 @@ def test_model_option_and_export(tmp_path, capsys):
     assert main(["model", "export", str(spec), "--model", prism, "--const", "acc=0.85",
                  "-o", str(out)]) == 0
     back, m = load_model(out), load_model(prism, {"acc": "0.85"})
-    assert back.n_states == m.n_states and np.array_equal(back.O, m.O)
+    assert back.n_states == m.n_states and np.array_equal(dense_O(back), dense_O(m))
 
 
 def test_stormpy_missing(monkeypatch, tmp_path, capsys):
@@ -204,3 +208,46 @@ def test_stormpy_missing(monkeypatch, tmp_path, capsys):
     spec.write_text('pred lit := P(on == 1) > 0.5;\nspec s := F lit;\n')
     assert main(["check", str(spec), "--model", str(tmp_path / "lamp.prism")]) == 2
     assert "needs stormpy" in capsys.readouterr().err
+
+
+def test_observations_are_one_entry_per_action_and_state():
+    # Storm's observation is a function of the state: stored as one entry per (action, state),
+    # never as an (A, S, Z) table.
+    m = load_model(DATA / "prism_line.prism", {"N": "3"})
+    A, S = m.n_actions, m.n_states
+    assert m.obs_nnz == A * S
+    assert np.array_equal(m.O_indptr, np.tile(np.arange(S + 1), (A, 1)))
+    for a in range(A):
+        assert m.O_indices[a].dtype == np.int32 and np.array_equal(m.O_indices[a],
+                                                                    m.O_indices[0])
+        assert (m.O_probs[a] == 1.0).all()
+
+
+def _storm_models(material_root):
+    yield prism._build(DATA / "prism_line.prism", {"N": "3"})[0]
+    yield prism._build(DATA / "prism_tiger.prism", {"acc": "0.85"})[0]
+    yield prism._build(DATA / "prism_lamp.prism", None)[0]
+    if material_root:
+        yield prism._build(Path(material_root) / "prism" / "storm-maze2.prism",
+                           {"sl": "0.075"})[0]
+        yield prism._build(Path(material_root) / "prism" / "paynt-large-maze-10.prism",
+                           None)[0]
+
+
+@pytest.mark.parametrize("chunk", [1, 3, prism._CHUNK])
+def test_storm_matrix_read_by_chunks_is_the_row_by_row_read(chunk, monkeypatch):
+    # The fast read (one iterator a chunk of rows, the rows' starts by their first entries)
+    # gives what reading every row gives, at chunk edges too.
+    monkeypatch.setattr(prism, "_CHUNK", chunk)
+    row_by_row = prism._rows_one_by_one
+
+    def no_fallback(tm):
+        raise AssertionError("the fast read fell back to reading row by row")
+
+    monkeypatch.setattr(prism, "_rows_one_by_one", no_fallback)
+    for sm in _storm_models(os.environ.get("SCILTL_MATERIAL")):
+        tm = sm.transition_matrix
+        fast, slow = prism._matrix_entries(tm), row_by_row(tm)
+        assert int(fast[0].sum()) == tm.nr_entries
+        for x, y in zip(fast, slow, strict=True):
+            assert x.dtype == y.dtype and np.array_equal(x, y)

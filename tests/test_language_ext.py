@@ -9,6 +9,7 @@ import pytest
 from sciltl.compiler.frontend import compile_text
 from sciltl.compiler.check.predicates import LinAtom
 from sciltl.errors import SciltlError
+from sciltl.testing.dense import dense_O
 
 COUNTER = """pomdp m { var x : 0..3 = 0; action up { x' = min(x + 1, 3); }
   observations o; observe { otherwise => o; } }
@@ -183,7 +184,7 @@ def test_model_arithmetic_pow_exp_sqrt_log():
     pred q := P(h == good) > 0.6 & sqrt(4) == 2 & log(exp(1.5)) > 1.49;
     spec s := F q;""")
     m = c.program.model
-    assert m.O[0, 2, 0] == pytest.approx(0.5)           # state (good, d=2): 2^(-2/2)
+    assert m.obs_prob(0, 2, 0) == pytest.approx(0.5)    # state (good, d=2): 2^(-2/2)
     for bad, msg in [("sqrt(-1)", "`sqrt` of a negative"), ("log(0)", "`log` of a number"),
                      ("pow(0, -1)", "divides by zero"), ("pow(2, 3, 4)", "takes 2 arguments")]:
         with pytest.raises(SciltlError, match=msg):
@@ -218,7 +219,7 @@ def test_init_weights_and_integer_observations():
     # t = 1, 2, 3 weighted 2 : 3 : 4 (t = 0 excluded), x = 0 known
     assert m.init[:4] == pytest.approx([0, 2 / 9, 3 / 9, 4 / 9])
     assert m.observations == ("0", "1", "2", "3")
-    assert m.O[0, 1].tolist() == pytest.approx([0, 0.8, 0.2, 0])     # x = 0, t = 1
+    assert dense_O(m)[0, 1].tolist() == pytest.approx([0, 0.8, 0.2, 0])    # x = 0, t = 1
     with pytest.raises(SciltlError, match=r"observation 4 is outside `observations range`"):
         compile_text(SONAR.replace("min(dist(x, t) + 1, 3)", "dist(x, t) + 1"))
     with pytest.raises(SciltlError, match="weights must be >= 0"):

@@ -14,8 +14,9 @@ from sciltl.errors import SciltlError, Span
 from sciltl.formats import load_model
 from sciltl.formats.cassandra import parse_cassandra
 from sciltl.formats.yaml_model import dump_yaml, parse_yaml, write_yaml
-from sciltl.core.model import Model
+from sciltl.core.model import Model, obs_from_dense
 from sciltl.core.validate import validate_model
+from sciltl.testing.dense import dense_O
 
 DATA = Path(__file__).parent / "data"
 
@@ -83,8 +84,8 @@ def test_material_tiger_by_hand():
     np.testing.assert_array_equal(dense_T(m, li), np.eye(2))
     np.testing.assert_array_equal(dense_T(m, ol), np.full((2, 2), 0.5))
     np.testing.assert_array_equal(dense_T(m, orr), np.full((2, 2), 0.5))
-    np.testing.assert_array_equal(m.O[li], [[0.85, 0.15], [0.15, 0.85]])
-    np.testing.assert_array_equal(m.O[ol], np.full((2, 2), 0.5))
+    np.testing.assert_array_equal(dense_O(m)[li], [[0.85, 0.15], [0.15, 0.85]])
+    np.testing.assert_array_equal(dense_O(m)[ol], np.full((2, 2), 0.5))
     np.testing.assert_array_equal(m.init, [0.5, 0.5])
     assert m.meta["discount"] == 0.95 and m.meta["values"] == "reward"
 
@@ -124,10 +125,10 @@ def test_features_file():
     np.testing.assert_array_equal(dense_T(m, 1), [[0.2, 0.8, 0], [0, 0, 1], [0.5, 0, 0.5]])
     np.testing.assert_array_equal(dense_T(m, 2), [[0.5, 0.5, 0], [0, 0.5, 0.5], [0.5, 0, 0.5]])
     np.testing.assert_array_equal(dense_T(m, 3), [[1 / 3] * 3, [1 / 3] * 3, [0, 0, 1]])
-    np.testing.assert_array_equal(m.O[0], [[1, 0, 0]] * 3)
-    np.testing.assert_array_equal(m.O[1], np.full((3, 3), 1 / 3))
-    np.testing.assert_array_equal(m.O[2], [[1, 0, 0], [0, 0.5, 0.5], [1, 0, 0]])
-    np.testing.assert_array_equal(m.O[3], np.eye(3))
+    np.testing.assert_array_equal(dense_O(m)[0], [[1, 0, 0]] * 3)
+    np.testing.assert_array_equal(dense_O(m)[1], np.full((3, 3), 1 / 3))
+    np.testing.assert_array_equal(dense_O(m)[2], [[1, 0, 0], [0, 0.5, 0.5], [1, 0, 0]])
+    np.testing.assert_array_equal(dense_O(m)[3], np.eye(3))
     assert m.meta["notes"] == []
 
 
@@ -259,7 +260,7 @@ def test_yaml_tiny():
     assert dense_T(m, right)[0].tolist() == [0.1, 0, 0.9, 0, 0, 0]       # own row replaces '*'
     assert dense_T(m, right)[1].sum() == 0 and not m.available[right, 1]
     assert dense_T(m, right)[3].tolist() == [0, 0, 0, 1, 0, 0]           # '*' row kept
-    assert m.O[wait, 4].tolist() == [1, 0] and m.O[left, 4].tolist() == [0.75, 0.25]
+    assert dense_O(m)[wait, 4].tolist() == [1, 0] and dense_O(m)[left, 4].tolist() == [0.75, 0.25]
     assert m.meta["author"] == "tests"
 
 
@@ -268,8 +269,8 @@ def test_yaml_names_and_packed():
     assert m.var_names == ("state",) and m.domains == (("tiger-left", "tiger-right"),)
     assert m.name == "names"
     np.testing.assert_array_equal(dense_T(m, 0), np.eye(2))
-    np.testing.assert_array_equal(m.O[0], [[0.85, 0.15], [0.15, 0.85]])
-    np.testing.assert_array_equal(m.O[1], np.full((2, 2), 0.5))
+    np.testing.assert_array_equal(dense_O(m)[0], [[0.85, 0.15], [0.15, 0.85]])
+    np.testing.assert_array_equal(dense_O(m)[1], np.full((2, 2), 0.5))
 
 
 @pytest.mark.parametrize("fname, line, col, words", [
@@ -335,12 +336,15 @@ def test_yaml_large_model_is_fast(tmp_path):
     indptr = np.tile(np.arange(0, 4 * S + 1, 4, dtype=np.int64), (A, 1))
     idx = [(np.arange(4 * S, dtype=np.int32) * (a + 1)) % S for a in range(A)]
     prob = [np.full(4 * S, 0.25) for _ in range(A)]
-    O = np.zeros((A, S, 5))
-    O[:, :, 4] = 1.0
+    # Every state shows `None`: one observation entry per (action, state).
+    O_indptr = np.tile(np.arange(S + 1, dtype=np.int64), (A, 1))
+    O_indices = [np.full(S, 4, np.int32) for _ in range(A)]
+    O_probs = [np.ones(S) for _ in range(A)]
     init = np.zeros(S)
     init[:256] = 1 / 256
     m = Model("big", ("dx", "dy", "tx", "ty"), (tuple(range(n)),) * 4, vals, tuple("NSEWX"),
-              ("SW", "NW", "NE", "SE", "None"), indptr, idx, prob, O, init)
+              ("SW", "NW", "NE", "SE", "None"), indptr, idx, prob, O_indptr, O_indices, O_probs,
+              init)
     validate_model(m)
     write_yaml(m, tmp_path / "big.yaml")
     t0 = time.process_time()
@@ -354,9 +358,11 @@ def assert_models_equal(a: Model, b: Model) -> None:
     """Same names, same arrays with the same dtypes, same meta apart from ``source``."""
     assert (a.name, a.var_names, a.domains, a.actions, a.observations) == \
            (b.name, b.var_names, b.domains, b.actions, b.observations)
-    for x, y in [(a.values, b.values), (a.T_indptr, b.T_indptr), (a.O, b.O), (a.init, b.init)]:
+    for x, y in [(a.values, b.values), (a.T_indptr, b.T_indptr), (a.O_indptr, b.O_indptr),
+                 (a.init, b.init)]:
         assert x.dtype == y.dtype and np.array_equal(x, y)
-    for x, y in zip(a.T_indices + a.T_probs, b.T_indices + b.T_probs, strict=True):
+    for x, y in zip(a.T_indices + a.T_probs + a.O_indices + a.O_probs,
+                    b.T_indices + b.T_probs + b.O_indices + b.O_probs, strict=True):
         assert x.dtype == y.dtype and np.array_equal(x, y)
     assert (a.available is None) == (b.available is None)
     if a.available is not None:
@@ -431,8 +437,10 @@ def models(draw) -> Model:
     init /= init.sum()
     meta = draw(st.sampled_from([{}, {"discount": 0.95, "notes": ["x"], "flag": True,
                                       "none": None}]))
+    o = obs_from_dense(O)
     return Model(draw(_NAMES), var_names, tuple(domains), values, actions, observations, indptr,
-                 T_indices, T_probs, O, init, available, meta)
+                 T_indices, T_probs, o["O_indptr"], o["O_indices"], o["O_probs"], init,
+                 available, meta)
 
 
 @settings(max_examples=150, deadline=None)
@@ -458,7 +466,7 @@ def _two_state(**kw) -> Model:
                 T_indptr=np.array([[0, 1, 2], [0, 1, 2]], np.int64),
                 T_indices=[np.array([0, 1], np.int32), np.array([1, 0], np.int32)],
                 T_probs=[np.array([1.0, 1.0]), np.array([1.0, 1.0])],
-                O=np.ones((2, 2, 1)), init=np.array([0.5, 0.5]))
+                **obs_from_dense(np.ones((2, 2, 1))), init=np.array([0.5, 0.5]))
     base.update(kw)
     return Model(**base)
 
@@ -471,8 +479,8 @@ def test_validate_unavailable_rows_and_problems():
     err = error_of(validate_model, _two_state(**empty))
     assert "no transitions for action b in state y" in err.diagnostics[0].message
     validate_model(_two_state(**empty, available=np.array([[True, True], [True, False]])))
-    err = error_of(validate_model,
-                   _two_state(init=np.array([np.nan, 1.0]), O=np.full((2, 2, 1), 0.5)))
+    err = error_of(validate_model, _two_state(init=np.array([np.nan, 1.0]),
+                                              **obs_from_dense(np.full((2, 2, 1), 0.5))))
     msgs = " | ".join(d.message for d in err.diagnostics)
     assert "initial probability of state x is nan" in msgs and msgs.count("O(") == 4
     dup = dict(T_indptr=np.array([[0, 2, 3], [0, 1, 2]], np.int64),
@@ -490,7 +498,7 @@ def test_validate_caps_the_list():
     S = 100
     m = Model("m", ("state",), (tuple(range(S)),), np.arange(S, dtype=np.int32)[:, None],
               ("a",), ("o",), np.zeros((1, S + 1), np.int64), [np.zeros(0, np.int32)],
-              [np.zeros(0)], np.ones((1, S, 1)), np.full(S, 1 / S))
+              [np.zeros(0)], **obs_from_dense(np.ones((1, S, 1))), init=np.full(S, 1 / S))
     err = error_of(validate_model, m)
     assert len(err.diagnostics) == 21 and "80 more transition rows" in err.diagnostics[-1].message
 

@@ -190,8 +190,7 @@ def test_controller_reuse_off_and_on_are_both_deterministic():
 
 
 def test_impossible_observation_names_it_in_controller():
-    m, lab, _ = tiger_locate()
-    m.O[0] = [[1.0, 0.0], [0.0, 1.0]]   # a perfect ear
+    m = tiger(accuracy=1.0)             # a perfect ear: O(listen) = [[1, 0], [0, 1]]
     lab = Labeling([ExtremeAtom("max", np.arange(2), ">", 1.5)], [("atom", 0)], ["never"])
     ctl = Controller(m, lab, eventually_dfa(), sims=50, depth=3, seed=0)
     ctl.observe("listen", "hear-left")

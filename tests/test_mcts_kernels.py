@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from drone_fixture import dense_model, drone_model, tiger
+from drone_fixture import dense_model, drone_model, obs_column, tiger
 from sciltl.compiler.frontend import compile_file
 from sciltl.compiler.labeling import lower
 from sciltl.core.labels import DEFAULT_EPS, holds
@@ -50,7 +50,8 @@ def walk(m: Model, runs: int, steps: int, seed: int) -> list[tuple[SparseBelief,
             a = int(rng.choice(allowed_actions(m, b)))
             row = slice(int(m.T_indptr[a][s]), int(m.T_indptr[a][s + 1]))
             s = int(rng.choice(m.T_indices[a][row], p=m.T_probs[a][row]))
-            o = int(rng.choice(m.n_obs, p=m.O[a, s]))
+            obs, p = m.obs_row(a, s)       # the same draw as over the dense row
+            o = int(obs[rng.choice(obs.size, p=p)])
             out.append((b, a, o))
             b = update(m, b, a, o)
     return out
@@ -120,7 +121,7 @@ def test_update_support_and_unnormalized_posterior_are_the_reference_bits(update
     for name, m, arrays, triples in update_cases:
         for b, a, o in triples:
             pred = predict(m, b, a)
-            joint = pred.p * m.O[a, pred.idx, o]
+            joint = pred.p * obs_column(m, a, o)[pred.idx]
             keep = joint > 0.0
             idx, v, tot = _kernel_unnormalized(arrays, m, b, a, o)
             assert np.array_equal(idx, pred.idx[keep]), name
@@ -149,8 +150,7 @@ def test_normalized_update_is_the_reference_bit_for_bit(update_cases):
 
 
 def test_impossible_observation_gives_no_posterior():
-    m = tiger()
-    m.O[0] = [[1.0, 0.0], [0.0, 1.0]]      # a perfect ear
+    m = tiger(accuracy=1.0)                # a perfect ear: O(listen) = [[1, 0], [0, 1]]
     b = update(m, initial_belief(m), 0, 0)
     assert compiled_update(m, b, 0, 1) is None
 

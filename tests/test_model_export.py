@@ -10,6 +10,7 @@ from sciltl.cli import main
 from sciltl.compiler.check.checker import check_file
 from sciltl.errors import SciltlError
 from sciltl.formats import load_model
+from sciltl.testing.dense import dense_O
 
 from conftest import EXAMPLES
 
@@ -18,7 +19,7 @@ def _same(m1, m2):
     assert m1.var_names == m2.var_names and m1.domains == m2.domains
     assert m1.actions == m2.actions and m1.observations == m2.observations
     assert np.array_equal(m1.values, m2.values)
-    assert np.allclose(m1.init, m2.init) and np.allclose(m1.O, m2.O)
+    assert np.allclose(m1.init, m2.init) and np.allclose(dense_O(m1), dense_O(m2))
     assert np.array_equal(m1.T_indptr, m2.T_indptr)
     for a in range(m1.n_actions):
         assert np.array_equal(m1.T_indices[a], m2.T_indices[a])

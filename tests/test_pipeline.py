@@ -15,6 +15,7 @@ from sciltl.runtime.belief import initial_belief, update
 
 from conftest import EXAMPLES
 from drone_fixture import drone
+from sciltl.testing.dense import dense_O
 
 
 def _csr_dicts(m, a):
@@ -41,6 +42,7 @@ def test_compiled_drone_equals_the_hand_built_one(stay, diag):
     to_ref = np.array([perm[key(m, s)] for s in range(m.n_states)])
     obs = [list(ref.observations).index(o) for o in m.observations]
     assert np.allclose(m.init, ref.init[to_ref])
+    m_O, ref_O = dense_O(m), dense_O(ref)
     for a, name in enumerate(m.actions):
         ra = list(ref.actions).index(name)
         mine, theirs = _csr_dicts(m, a), _csr_dicts(ref, ra)
@@ -48,7 +50,7 @@ def test_compiled_drone_equals_the_hand_built_one(stay, diag):
             got = {int(to_ref[t]): p for t, p in mine[s].items()}
             want = theirs[to_ref[s]]
             assert got.keys() == want.keys() and all(abs(got[t] - want[t]) < 1e-12 for t in got)
-        assert np.allclose(m.O[a][:, :], ref.O[ra][to_ref][:, obs])
+        assert np.allclose(m_O[a][:, :], ref_O[ra][to_ref][:, obs])
     # The same labels on the beliefs along a trajectory.
     cl, rcl = compile_labeling(lower(c.abstraction), m.n_states), \
         compile_labeling(ref_lab, ref.n_states)

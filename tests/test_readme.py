@@ -178,8 +178,9 @@ class SimulatedRobot:
         probs = m.T_probs[a][lo:hi]
         k = int(self.rng.choice(hi - lo, p=probs / probs.sum()))
         self.state = int(m.T_indices[a][lo + k])
-        row = m.O[a, self.state]
-        return m.observations[int(self.rng.choice(row.shape[0], p=row / row.sum()))]
+        # The positive entries alone: the same draw as over the whole dense row.
+        obs, p = m.obs_row(a, self.state)
+        return m.observations[int(obs[self.rng.choice(obs.size, p=p / p.sum())])]
 
 
 # -- the blocks ------------------------------------------------------------------------------

@@ -37,8 +37,8 @@ DOUBLING = "def f0(x) = x;\n" + "".join(f"def f{i}(x) = f{i - 1}(x) + f{i - 1}(x
 
 CASES = {
     # -- memory from tiny files: every size checked before allocation ---------------------------
-    "pomdp 100000 states x 100 actions": (
-        "pomdp", pomdp(100000, 100, 2, "T: * uniform\n"), r"MAX_TABLE_ENTRIES"),
+    "pomdp 80000 states x 100 actions": (
+        "pomdp", pomdp(80000, 100, 2, "T: * uniform\n"), r"MAX_TABLE_ENTRIES"),
     "pomdp 4,000,000 states, 1,000,000 observations": (
         "pomdp", pomdp(4000000, 1, 1000000), r"1,000,000 observations.*MAX_OBSERVATIONS"),
     "pomdp 10**20 states": ("pomdp", pomdp(10 ** 20, 1, 1), r"MAX_STATES"),
@@ -48,8 +48,26 @@ CASES = {
         "pomdp", pomdp(4096, 1, 1, "T: * uniform\n"), r"MAX_TABLE_ENTRIES"),
     "pomdp identity over 4,000,000 states": (
         "pomdp", pomdp(4000000, 1, 1, "T: * identity\n"), r"MAX_TABLE_ENTRIES"),
-    "pomdp 4096 actions x 1024 states x 2 observations": (
-        "pomdp", pomdp(1024, 4096, 2), r"MAX_TABLE_ENTRIES"),
+    "pomdp 4096 actions x 8193 states": (
+        "pomdp", pomdp(8193, 4096, 2), r"33,558,528 rows of transitions.*MAX_ROWS"),
+    "pomdp 4,194,305 states": (
+        "pomdp", pomdp(4194305, 1, 1), r"4,194,305 states.*MAX_STATES"),
+    # The observation table is stored by its non-zeros: what a wildcard, 'uniform' or
+    # 'identity' sets is counted before it is set, and all the O: entries together.
+    "pomdp O wildcard over 200,000 states x 100 observations": (
+        "pomdp", pomdp(200000, 1, 100, "O: * : * : * 0.01\n"),
+        r"this O: entry, expanded, has 20,000,000 entries.*MAX_TABLE_ENTRIES"),
+    "pomdp O uniform rows past the table limit": (
+        "pomdp", pomdp(1000000, 4, 5, "O: * : * uniform\n"), r"20,000,000 entries.*MAX_TABLE"),
+    "pomdp O uniform matrix past the table limit": (
+        "pomdp", pomdp(1000000, 4, 5, "O: * uniform\n"), r"20,000,000 entries.*MAX_TABLE"),
+    # An identity sets one entry a row: past the table limit only past MAX_ROWS, said first.
+    "pomdp O identity over 300 actions x 65,536 states": (
+        "pomdp", pomdp(65536, 300, 65536, "O: * identity\n"),
+        r"19,660,800 rows of transitions.*MAX_ROWS"),
+    "pomdp O wildcard lines past the stored-entry limit": (
+        "pomdp", pomdp(4000000, 2, 1, "O: * : * : * 0\n" * 5),
+        r"would set 40,000,000 observation entries.*MAX_NONZEROS"),
     "pomdp 5000 actions": ("pomdp", pomdp(2, 5000, 1), r"MAX_ACTIONS"),
     "yaml range 0..10**12": (
         "yaml", YAML_PRODUCT.format(doms="  x: {min: 0, max: 1000000000000}\n").encode(),
@@ -62,11 +80,11 @@ CASES = {
         "sciltl", b"pomdp m { var x : 0..10000000000; action go { } observations o; "
                   b"observe { otherwise => o; } }\npred p := P(x == 0) > 0.5;\nspec s := F p;\n",
         r"10,000,000,001 values.*MAX_STATES"),
-    "inline model past A*S*Z": (
-        "sciltl", b"pomdp m { var x : 0..1000000; action " + b", ".join(
-            f"a{i}".encode() for i in range(1)) + b" { } observations "
+    "inline model past A*S rows": (
+        "sciltl", b"pomdp m { var x : 0..2999999; " + b" ".join(
+            f"action a{i} {{ }}".encode() for i in range(4)) + b" observations "
         + b", ".join(f"o{i}".encode() for i in range(20)) + b"; observe { otherwise => o0; } }\n"
-        b"pred p := P(x == 0) > 0.5;\nspec s := F p;\n", r"MAX_TABLE_ENTRIES"),
+        b"pred p := P(x == 0) > 0.5;\nspec s := F p;\n", r"12,000,000 rows.*MAX_ROWS"),
     # -- numbers --------------------------------------------------------------------------------
     "pomdp count of 5000 digits": (
         "pomdp", pomdp("9" * 5000, 1, 1), r"5,000-digit number of states.*MAX_STATES"),
@@ -149,10 +167,23 @@ def test_bad_input_is_a_clean_error_within_limits(runner, name):
 
 
 def test_a_large_pomdp_within_the_limits_loads(runner):
-    # One action, 262,144 states (the reader's limit of written rows), identity moves: inside
-    # every limit, so it must load, within the time limit.
-    ans = runner.run("pomdp", pomdp(262144, 1, 1, "T: 0 identity\nO: 0 uniform\n"))
+    # One action, 1,048,576 states (the reader's limit of written transition entries,
+    # MAX_TABLE_ENTRIES / 16), identity moves: inside every limit, so it must load, within the
+    # time limit.
+    from sciltl.formats.cassandra import MAX_WRITTEN
+    ans = runner.run("pomdp", pomdp(MAX_WRITTEN, 1, 1, "T: 0 identity\nO: 0 uniform\n"))
     assert ans["outcome"] == "accepted", ans
+
+
+def test_a_sparse_pomdp_past_the_old_dense_limit_loads():
+    # 20,000 states x 4 actions x 100 observations (8,000,000 entries densely, past the old
+    # limit of 4,194,304), one observation a row: it loads, and its memory is the non-zeros'.
+    # A worker of its own: its peak memory is a high-water mark, which other inputs would set.
+    body = "T: * identity\n" + "".join(f"O: {a} : * : {a} 1.0\n" for a in range(4))
+    with fuzz.Runner() as r:
+        ans = r.run("pomdp", pomdp(20000, 4, 100, body))
+    assert ans["outcome"] == "accepted", ans
+    assert ans["rss_mb"] < 64, ans      # the dense table alone was 64 MB
 
 
 # -- depth: what the parser accepts, both backends build ------------------------------------------

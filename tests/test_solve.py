@@ -23,7 +23,7 @@ from sciltl.runtime.belief import SparseBelief, successors, update
 from sciltl.runtime.exact.solve import BEYOND_HORIZON, BeliefGraph, parse_horizon, solve
 from sciltl.runtime.labeling_eval import batch_letters, compile_labeling, letter
 from sciltl.runtime.product import ACCEPTED, STUCK, VIOLATED
-from sciltl.testing.dense import letter_dense
+from sciltl.testing.dense import dense_O, letter_dense
 
 from conftest import EXAMPLES
 
@@ -176,6 +176,7 @@ def brute_force(model, labeling, dfa, D: int) -> float:
     from sciltl.testing.dense import update_dense
 
     A, Z = model.n_actions, model.n_obs
+    O = dense_O(model)
 
     def obs_probs(b, a):
         S = model.n_states
@@ -184,7 +185,7 @@ def brute_force(model, labeling, dfa, D: int) -> float:
             for k in range(model.T_indptr[a][s], model.T_indptr[a][s + 1]):
                 T[s, model.T_indices[a][k]] += model.T_probs[a][k]
         pred = b @ T
-        return pred @ model.O[a]
+        return pred @ O[a]
 
     def policies(d):
         """Policy trees: (action, {obs: subtree}) with depth d."""

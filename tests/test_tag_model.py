@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from conftest import load_script
+from sciltl.testing.dense import dense_O
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -37,7 +38,7 @@ def test_sizes_and_rows(tag):
         sums = np.add.reduceat(m.T_probs[k], m.T_indptr[k][:-1])
         assert np.diff(m.T_indptr[k]).min() >= 1
         assert np.allclose(sums, 1.0, atol=1e-12)
-    assert np.allclose(m.O.sum(axis=2), 1.0, atol=1e-12)
+    assert np.allclose(dense_O(m).sum(axis=2), 1.0, atol=1e-12)
     tagged = mod.tagged_states()
     assert tagged == list(range(29, 870, 30))
     assert np.count_nonzero(m.init) == 841 and m.init[tagged].sum() == 0
@@ -66,8 +67,8 @@ def test_hand_checked_transitions(tag):
     # Tagged is absorbing; observations: the robot's cell, or "here" with the opponent.
     assert all(row(m, a, 179) == {179: 1.0} for a in m.actions)
     z = m.observations.index
-    assert m.O[0, s(3, 7), z("c3")] == 1.0
-    assert m.O[4, s(3, 3), z("here")] == 1.0 and m.O[2, 179, z("here")] == 1.0
+    assert m.obs_prob(0, s(3, 7), z("c3")) == 1.0
+    assert m.obs_prob(4, s(3, 3), z("here")) == 1.0 and m.obs_prob(2, 179, z("here")) == 1.0
 
 
 def test_opponent_major_is_the_same_model_renumbered(tag):

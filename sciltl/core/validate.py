@@ -55,8 +55,25 @@ def _check_shapes(m: Model) -> None:
             raise ValueError(f"Model.T_indices/T_probs[{a}] do not match T_indptr")
         if n and (m.T_indices[a].min() < 0 or m.T_indices[a].max() >= S):
             raise ValueError(f"Model.T_indices[{a}] has a state index out of range")
-    if m.O.shape != (A, S, Z):
-        raise ValueError(f"Model.O has shape {m.O.shape}, expected {(A, S, Z)}")
+    if m.O_indptr.shape != (A, S + 1):
+        raise ValueError(f"Model.O_indptr has shape {m.O_indptr.shape}, expected {(A, S + 1)}")
+    if len(m.O_indices) != A or len(m.O_probs) != A:
+        raise ValueError("Model.O_indices / O_probs need one array per action")
+    for a in range(A):
+        n = int(m.O_indptr[a, -1])
+        ptr = m.O_indptr[a]
+        if ptr[0] != 0 or np.any(np.diff(ptr) < 0):
+            raise ValueError(f"Model.O_indptr[{a}] is not a CSR pointer array")
+        ix = m.O_indices[a]
+        if ix.shape != (n,) or m.O_probs[a].shape != (n,):
+            raise ValueError(f"Model.O_indices/O_probs[{a}] do not match O_indptr")
+        if n and (ix.min() < 0 or ix.max() >= Z):
+            raise ValueError(f"Model.O_indices[{a}] has an observation index out of range")
+        # Ascending within each row: a step down is allowed only where a row starts.
+        if n > 1:
+            same_row = np.diff(np.repeat(np.arange(S, dtype=np.int32), np.diff(ptr))) == 0
+            if np.any(same_row & (np.diff(ix) <= 0)):
+                raise ValueError(f"Model.O_indices[{a}] is not ascending within its rows")
     if m.init.shape != (S,):
         raise ValueError(f"Model.init has shape {m.init.shape}, expected {(S,)}")
     if m.available is not None and m.available.shape != (A, S):
@@ -157,19 +174,25 @@ def validate_model(model: Model, spans: SpanLookup | None = None) -> None:
                        f"not 1 (tolerance {ROW_TOL:g})")
             out.add("T", msg, _lookup(spans, "T", a, s))
 
-    O = m.O
-    badO = ~np.isfinite(O) | (O < 0)
-    for a, s, o in np.argwhere(badO)[:out.take("O", int(badO.sum()))].tolist():
-        out.add("O", f"observation probability O({m.actions[a]}, {sname(s)}, "
-                     f"{m.observations[o]}) = {_fmt(float(O[a, s, o]))} is not a probability",
-                _lookup(spans, "O", a, s))
-    osums = np.where(badO, 0.0, O).sum(axis=2)
-    rowbad = badO.any(axis=2)
-    off_o = (np.abs(osums - 1.0) > ROW_TOL) & ~rowbad
-    for a, s in np.argwhere(off_o)[:out.take("O", int(off_o.sum()))].tolist():
-        out.add("O", f"observation row O({m.actions[a]}, {sname(s)}, ·) sums to "
-                     f"{_fmt(float(osums[a, s]))}, not 1 (tolerance {ROW_TOL:g})",
-                _lookup(spans, "O", a, s))
+    for a in range(A):
+        act = m.actions[a]
+        indptr = m.O_indptr[a]
+        ix, p = m.O_indices[a], m.O_probs[a]
+        rows = np.repeat(np.arange(S), np.diff(indptr))
+        bad = ~np.isfinite(p) | (p < 0)
+        for k in np.flatnonzero(bad)[:out.take("O", int(bad.sum()))].tolist():
+            s = int(rows[k])
+            out.add("O", f"observation probability O({act}, {sname(s)}, "
+                         f"{m.observations[int(ix[k])]}) = {_fmt(float(p[k]))} is not a "
+                         "probability", _lookup(spans, "O", a, s))
+        osums = np.bincount(rows, weights=np.where(bad, 0.0, p), minlength=S)
+        rowbad = np.zeros(S, bool)
+        rowbad[rows[bad]] = True
+        off_o = np.flatnonzero((np.abs(osums - 1.0) > ROW_TOL) & ~rowbad)
+        for s in off_o[:out.take("O", int(off_o.size))].tolist():
+            out.add("O", f"observation row O({act}, {sname(s)}, ·) sums to "
+                         f"{_fmt(float(osums[s]))}, not 1 (tolerance {ROW_TOL:g})",
+                    _lookup(spans, "O", a, s))
 
     b = m.init
     badI = ~np.isfinite(b) | (b < 0)

@@ -88,7 +88,11 @@ def _sample_next(model: Model, rng: np.random.Generator, s: int, a: int) -> tupl
     probs = model.T_probs[a][lo:hi]
     k = int(rng.choice(hi - lo, p=probs / probs.sum()))
     s2 = int(model.T_indices[a][lo + k])
-    row = model.O[a, s2]
+    # The row laid out over all Z observations, as the dense table held it: the same draw
+    # bit for bit (Z floats a step, not A·S·Z).
+    ix, p = model.obs_row(a, s2)
+    row = np.zeros(model.n_obs)
+    row[ix] = p
     o = int(rng.choice(row.shape[0], p=row / row.sum()))
     return s2, o
 

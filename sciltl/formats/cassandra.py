@@ -13,7 +13,9 @@ file, remembering each token's line and column, and parses the token stream:
 
 ``*`` is a wildcard in every position; states, actions and observations may be named or numbered
 (0-based) even where the header gives names; later entries override earlier ones element by
-element (a row or matrix overrides whole rows). Rewards are kept as written, in
+element (a row or matrix overrides whole rows). The observation table is kept as the entries
+written, each one's last write winning at the end (``_Obs``), so its memory and time follow the
+non-zeros, never ``A·S·Z``. Rewards are kept as written, in
 ``meta["rewards"]`` (see ``_Rewards``; ``None`` past ``MAX_WRITTEN`` entries, with a note), for
 the writer (``cassandra_write``); no solver here uses them.
 
@@ -35,8 +37,8 @@ from pathlib import Path
 import numpy as np
 
 from sciltl.errors import SciltlError, Span, read_text
-from sciltl.core.limits import (MAX_ACTIONS, MAX_COUNT_DIGITS, MAX_OBSERVATIONS, MAX_STATES,
-                                MAX_TABLE_ENTRIES, size_problem)
+from sciltl.core.limits import (MAX_ACTIONS, MAX_COUNT_DIGITS, MAX_NONZEROS, MAX_OBSERVATIONS,
+                                MAX_STATES, MAX_TABLE_ENTRIES, dense_problem, size_problem)
 from sciltl.core.model import ROW_TOL, Model
 from sciltl.core.validate import validate_model
 
@@ -49,9 +51,9 @@ _TOKEN = re.compile(r"[^\s:#]+|:")
 # quadratically (a 100 KB file took minutes).
 _NUMBER = re.compile(r"[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\Z")
 _INT = re.compile(r"[0-9]+\Z")
-# Entries the reader may write into its transition rows (dicts: ~100 bytes and 7-30 us an entry,
-# the slow end on a loaded machine): a sixteenth of MAX_TABLE_ENTRIES (262,144) keeps the worst
-# file (``T: * identity`` over 262,144 states) within a few seconds.
+# Entries the reader may write into its transition rows (dicts: ~300 bytes and 2-30 us an entry,
+# the slow end on a loaded machine): a sixteenth of MAX_TABLE_ENTRIES (1,048,576) keeps the
+# worst file (``T: * identity`` over 1,048,576 states: 2.2 s, 570 MB) within a few seconds.
 MAX_WRITTEN = MAX_TABLE_ENTRIES // 16
 _NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_\-.+']*\Z")
 _MOST = {"states": (MAX_STATES, "MAX_STATES"), "actions": (MAX_ACTIONS, "MAX_ACTIONS"),
@@ -260,6 +262,221 @@ class _Rewards:
         (self._exact.add(key) if None not in key else self._wild.append(key))
 
 
+# Expansions up to this many entries go into the lists of single entries, not a chunk each:
+# ``O: * : s' : o p`` lines (a few actions each) are most of some files.
+_SMALL = 64
+# Single entries wait in Python lists (~100 bytes an entry) up to this many, then become arrays
+# (20 bytes an entry).
+_FLUSH = 1 << 16
+
+
+class _Obs:
+    """The O: entries as the file writes them, resolved once at the end (``finish``): for each
+    entry ``(a, s', o)`` the last write wins, as the format says, and what is kept follows the
+    entries written (what a wildcard, ``uniform`` or ``identity`` sets included), never
+    ``A·S·Z``.
+
+    A write is logged as ``key = (a·S + s')·Z + o`` with its probability and the index of the
+    entry that wrote it. An entry that replaces whole rows (a row, a matrix, ``uniform``,
+    ``identity``, a zero over ``*`` observations) logs only its non-zeros and marks the rows
+    ``cleared`` by it: a write older than its row's clearing entry is dropped at the end. A zero
+    written into one entry is logged like any write (it overrides an earlier non-zero), and
+    dropped once the last writes are known."""
+
+    def __init__(self, A: int, S: int, Z: int) -> None:
+        self.A, self.S, self.Z = A, S, Z
+        self.cleared = np.full((A, S), -1, np.int32)    # per row: the entry that replaced it
+        self.src = np.full((A, S), -1, np.int32)        # per row: the entry that wrote it last
+        # Chunks in the order written: (keys, probabilities, entry). The probabilities may be
+        # one row's, repeated over the chunk's rows; the entry one index for the whole chunk.
+        self._chunks: list[tuple[np.ndarray, np.ndarray, int | np.ndarray]] = []
+        self._k: list[int] = []          # single entries not yet in a chunk
+        self._v: list[float] = []
+        self._s: list[int] = []
+
+    def _flush(self) -> None:
+        if self._k:
+            self._chunks.append((np.array(self._k, np.int64), np.array(self._v, np.float64),
+                                 np.array(self._s, np.int32)))
+            self._k, self._v, self._s = [], [], []
+
+    def _grid(self, rows: np.ndarray, cols: np.ndarray, vals: np.ndarray, sid: int) -> None:
+        """Log every ``(row, col)`` of ``rows x cols`` (rows ``a·S + s'``, ascending; cols
+        ascending), ``vals`` being one row's probabilities (one per column, or one for all)."""
+        n = rows.size * cols.size
+        if n == 0:
+            return
+        keys = (rows[:, None] * self.Z + cols[None, :]).ravel()
+        if n <= _SMALL:
+            self._k += keys.tolist()
+            self._v += np.broadcast_to(vals, (rows.size, cols.size)).ravel().tolist()
+            self._s += [sid] * n
+            return
+        self._flush()      # the log stays in the order written: the last write wins
+        self._chunks.append((keys, np.broadcast_to(vals, cols.shape).copy(), sid))
+
+    def _rows(self, a_sel: _Sel, s_sel: _Sel) -> np.ndarray:
+        a = np.atleast_1d(np.arange(self.A, dtype=np.int64)[a_sel.np])
+        s = np.atleast_1d(np.arange(self.S, dtype=np.int64)[s_sel.np])
+        return (a[:, None] * self.S + s[None, :]).ravel()
+
+    def entry(self, a_sel: _Sel, s_sel: _Sel, o_sel: _Sel, prob: float, sid: int) -> None:
+        """``O: a : s' : o prob``, any of the three a wildcard."""
+        self.src[a_sel.np, s_sel.np] = sid
+        if o_sel.index is None and prob == 0.0:
+            self.cleared[a_sel.np, s_sel.np] = sid      # zeros over whole rows: clear them
+        elif a_sel.index is not None and s_sel.index is not None and o_sel.index is not None:
+            self._k.append((a_sel.index * self.S + s_sel.index) * self.Z + o_sel.index)
+            self._v.append(prob)
+            self._s.append(sid)
+            if len(self._k) >= _FLUSH:
+                self._flush()
+        else:
+            cols = np.atleast_1d(np.arange(self.Z, dtype=np.int64)[o_sel.np])
+            self._grid(self._rows(a_sel, s_sel), cols, np.array([prob]), sid)
+
+    def row(self, a_sel: _Sel, s_sel: _Sel, vals: np.ndarray, sid: int) -> None:
+        """Whole rows ``O(a, s', ·) = vals``."""
+        self.src[a_sel.np, s_sel.np] = sid
+        self.cleared[a_sel.np, s_sel.np] = sid
+        nz = np.flatnonzero(vals)
+        self._grid(self._rows(a_sel, s_sel), nz, vals[nz], sid)
+
+    def identity(self, a_sel: _Sel, sid: int) -> None:
+        """``O: a identity`` (S == Z): observation s' in state s'."""
+        self.src[a_sel.np, :] = sid
+        self.cleared[a_sel.np, :] = sid
+        s = np.arange(self.S, dtype=np.int64)
+        for a in a_sel.each(self.A):
+            if self.S <= _SMALL:
+                self._k += ((a * self.S + s) * self.Z + s).tolist()
+                self._v += [1.0] * self.S
+                self._s += [sid] * self.S
+            else:
+                self._flush()
+                self._chunks.append(((a * self.S + s) * self.Z + s, np.ones(self.S), sid))
+
+    def finish(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The entries that stand, zeros dropped, as CSR over all rows ``a·S + s'``:
+        ``(pointers (A·S + 1), observations ascending within each row, probabilities)``."""
+        self._flush()
+        chunks, self._chunks = self._chunks[::-1], []
+        total = sum(c[0].size for c in chunks)
+        key = np.empty(total, np.int64)
+        val = np.empty(total)
+        cleared = self.cleared.ravel()
+        n = 0
+        while chunks:        # one chunk at a time, each freed once copied: no second log
+            k, v, sid = chunks.pop()
+            # A chunk of p probabilities repeated is rows of p entries each: test each row once.
+            p = v.size if v.size != k.size else 1
+            live = sid >= cleared[k[::p] // self.Z]
+            if live.all():
+                m = k.size
+                key[n:n + m] = k
+                val[n:n + m].reshape(-1, v.size)[...] = v     # repeats v without a copy
+            else:
+                at = np.flatnonzero(np.repeat(live, p) if p > 1 else live)
+                m = at.size
+                key[n:n + m] = k[at]
+                val[n:n + m] = v[at % v.size]
+                del at
+            n += m
+            del k, v, live
+        key, val = key[:n], val[:n]
+        if n > 1 and not (key[1:] > key[:-1]).all():
+            order = np.argsort(key, kind="stable")   # stable: equal keys stay as written
+            key, val = key[order], val[order]
+            del order
+            last = np.ones(n, bool)
+            last[:-1] = key[1:] != key[:-1]
+            keep = last & (val != 0.0)
+        else:
+            keep = val != 0.0      # in order already, and no key twice
+        if n < total or not keep.all():     # (and no buffer larger than the entries kept)
+            key, val = key[keep], val[keep]
+        del keep
+        ptr = np.searchsorted(key, np.arange(self.A * self.S + 1, dtype=np.int64) * self.Z)
+        np.remainder(key, self.Z, out=key)
+        return ptr.astype(np.int64, copy=False), key.astype(np.int32), val
+
+
+def _pairwise_sums(row: np.ndarray, col: np.ndarray, val: np.ndarray, lo: int,
+                   n: int) -> tuple[np.ndarray, np.ndarray]:
+    """The sums numpy's ``sum`` over the last axis gives for dense rows of ``n`` float64s
+    starting at column ``lo``, from their non-zero entries only (entries sorted by row, then
+    column): ``(the rows, their sums)``.
+
+    numpy adds a contiguous row pairwise (``pairwise_sum`` in its loops): under 8 numbers in
+    order; up to 128 in 8 interleaved partial sums, combined as a tree, then the rest in order;
+    past 128 the two halves (split at a multiple of 8) separately. Adding a zero changes no
+    bits, so leaving the zeros out keeps every sum's bits, and the cost is the entries', not
+    the columns'. The rescaled observation rows then have the bits the dense table gave."""
+    if not row.size:
+        return row, val
+    first = np.ones(row.size, bool)
+    first[1:] = row[1:] != row[:-1]
+    urow = row[first]
+    inv = np.cumsum(first) - 1
+    R = urow.size
+    if n < 8:
+        return urow, np.bincount(inv, weights=val, minlength=R)   # adds in order, from 0.0
+    if n <= 128:
+        full = n - n % 8
+        off = col - lo
+        body = off < full
+        # (float64 even when no entry is in the body: bincount gives int64 for no input)
+        acc = np.bincount(inv[body] * 8 + off[body] % 8, weights=val[body],
+                          minlength=8 * R).astype(np.float64, copy=False).reshape(R, 8)
+        res = (((acc[:, 0] + acc[:, 1]) + (acc[:, 2] + acc[:, 3]))
+               + ((acc[:, 4] + acc[:, 5]) + (acc[:, 6] + acc[:, 7])))
+        for k in range(full, n):
+            at = off == k
+            res[inv[at]] += val[at]        # one entry a row and column: no repeated index
+        return urow, res
+    half = n // 2
+    half -= half % 8
+    left = col < lo + half
+    out = np.zeros((2, R))
+    for side, (m, start, size) in enumerate(((left, lo, half), (~left, lo + half, n - half))):
+        r, sm = _pairwise_sums(row[m], col[m], val[m], start, size)
+        out[side, np.searchsorted(urow, r)] = sm
+    return urow, out[0] + out[1]
+
+
+def _rescale_rows(ptr: np.ndarray, col: np.ndarray, val: np.ndarray,
+                  width: int) -> tuple[int, float]:
+    """Rescale, in place, the CSR rows (``ptr``, ``col``, ``val``; ``width`` columns) whose sum
+    is off 1 by more than ``ROW_TOL`` but within ``RENORM_TOL`` and that have no negative (or
+    NaN) entry, dividing each entry by the sum the dense row gave: ``(rows rescaled, the
+    largest deviation)``. Its memory is the rows' and the rows it looks at closely, not
+    another copy of the entries."""
+    lens = np.diff(ptr)
+    full = np.flatnonzero(lens)
+    if not full.size:
+        return 0, 0.0
+    # A sum in any order is within ~1e-11 of the pairwise one (at most 65,536 terms near 1):
+    # the pairwise sums are needed only for rows near the window, taken wide.
+    dev = np.abs(np.add.reduceat(val, ptr[full]) - 1.0)
+    near = full[(dev > ROW_TOL / 2) & (dev <= 2 * RENORM_TOL)]
+    del dev
+    neg = np.flatnonzero(~(val >= 0))
+    if neg.size:
+        near = np.setdiff1d(near, np.searchsorted(ptr, neg, side="right") - 1)
+    if not near.size:
+        return 0, 0.0
+    n = lens[near]
+    ent = np.repeat(ptr[near] - (np.cumsum(n) - n), n) + np.arange(int(n.sum()))
+    _, sums = _pairwise_sums(np.repeat(np.arange(near.size), n), col[ent], val[ent], 0, width)
+    dev = np.abs(sums - 1.0)
+    fix = (dev <= RENORM_TOL) & (dev > ROW_TOL)
+    if not fix.any():
+        return 0, 0.0
+    at = np.repeat(fix, n)
+    val[ent[at]] /= np.repeat(sums, n)[at]
+    return int(fix.sum()), float(dev[fix].max())
+
+
 def _ref(p: _Parser, space: _Space, allow_star: bool = True) -> _Sel:
     tok = p.peek()
     if tok is None or tok == ":":
@@ -364,11 +581,11 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
     # touches cost nothing, so a large header with few entries is cheap.
     rows: list[dict[int, dict[int, float]]] = [{} for _ in range(A)]
     T_src = np.full((A, S), -1, np.int32)
-    O = np.zeros((A, S, Z))
-    O_src = np.full((A, S), -1, np.int32)
+    obs = _Obs(A, S, Z)
     last = "the header"
     rewards = _Rewards()
     written = 0   # entries written into rows so far (overwritten ones too: it bounds the time)
+    o_written = 0     # the same for O: entries (and rows an entry clears)
 
     def charge(n: int, i0: int) -> None:
         """Count ``n`` more written entries, refusing the entry at token i0 past MAX_WRITTEN."""
@@ -378,6 +595,24 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
             raise p.err(f"the transition entries would exceed the limit of {MAX_WRITTEN:,} "
                         f"(MAX_TABLE_ENTRIES / 16, for this reader's rows): wildcards and uniform "
                         f"rows count every entry they set", i0, p.i - 1)
+
+    def charge_obs(n: int, i0: int) -> None:
+        """Count the ``n`` entries (rows, for an entry that only clears rows) the O: entry at
+        token i0 sets, refusing it before they are set."""
+        nonlocal o_written
+        # What one entry's wildcards, 'uniform' or 'identity' expand to is a table this reader
+        # builds for it: the limit of tables built at once (MAX_TABLE_ENTRIES). Together the
+        # entries are what the reader keeps until the last write of each is known, sorts, and
+        # stores: the limit of stored entries (MAX_NONZEROS), counting overwritten ones, which
+        # also bounds the time a file of short wildcard lines can take.
+        problem = dense_problem(n, "this O: entry, expanded,")
+        if problem is None and o_written + n > MAX_NONZEROS:
+            problem = (f"the O: entries would set {o_written + n:,} observation entries, more "
+                       f"than the limit of {MAX_NONZEROS:,} (MAX_NONZEROS): wildcards, uniform "
+                       f"and identity count every entry they set, overwritten ones too")
+        if problem is not None:
+            raise p.err(problem, i0, p.i - 1)
+        o_written += n
 
     def nsel(sel: _Sel, n: int) -> int:
         return n if sel.index is None else 1
@@ -467,33 +702,46 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
             if p.peek() == ":":
                 p.i += 1
                 s_sel = _ref(p, St)
+                rows_set = nsel(a_sel, A) * nsel(s_sel, S)
                 if p.peek() == ":":
                     p.i += 1
                     o_sel = _ref(p, Ob)
-                    O[a_sel.np, s_sel.np, o_sel.np] = p.number("a probability")
+                    prob = p.number("a probability")
+                    spans.append(p.span(i0, p.i - 1))
+                    # A zero over every observation clears the rows: one unit a row.
+                    charge_obs(rows_set * (1 if prob == 0.0 and o_sel.index is None
+                                           else nsel(o_sel, Z)), i0)
+                    obs.entry(a_sel, s_sel, o_sel, prob, len(spans) - 1)
                 else:
                     if p.peek() == "uniform":
                         p.i += 1
-                        O[a_sel.np, s_sel.np, :] = 1.0 / Z
+                        charge_obs(rows_set * Z, i0)      # before the row is built
+                        ovals = np.full(Z, 1.0 / Z)
                     else:
-                        O[a_sel.np, s_sel.np, :] = p.numbers(Z, f"a row of O ({Z} observations)")
-                spans.append(p.span(i0, p.i - 1))
-                O_src[a_sel.np, s_sel.np] = len(spans) - 1
+                        ovals = np.array(p.numbers(Z, f"a row of O ({Z} observations)"))
+                        charge_obs(rows_set * max(int(np.count_nonzero(ovals)), 1), i0)
+                    spans.append(p.span(i0, p.i - 1))
+                    obs.row(a_sel, s_sel, ovals, len(spans) - 1)
             else:
                 tok = p.peek()
+                n_a = nsel(a_sel, A)
                 if tok == "uniform" or (tok == "identity" and S == Z):
                     p.i += 1
-                    O[a_sel.np] = np.full((S, Z), 1.0 / Z) if tok == "uniform" else np.eye(S)
+                    charge_obs(n_a * S * (Z if tok == "uniform" else 1), i0)
                     spans.append(p.span(i0, p.i - 1))
-                    O_src[a_sel.np, :] = len(spans) - 1
+                    if tok == "uniform":
+                        obs.row(a_sel, _Sel(None), np.full(Z, 1.0 / Z), len(spans) - 1)
+                    else:
+                        obs.identity(a_sel, len(spans) - 1)
                 elif tok == "identity":
                     raise p.err(f"'identity' needs as many observations as states ({Z} vs {S})")
                 else:
                     for s in range(S):
                         r0 = p.i
-                        O[a_sel.np, s, :] = p.numbers(Z, f"row {s} of the {S}x{Z} matrix of O")
+                        ovals = np.array(p.numbers(Z, f"row {s} of the {S}x{Z} matrix of O"))
+                        charge_obs(n_a * max(int(np.count_nonzero(ovals)), 1), i0)
                         spans.append(p.span(i0, p.i - 1) if s == 0 else p.span(r0, p.i - 1))
-                        O_src[a_sel.np, s] = len(spans) - 1
+                        obs.row(a_sel, _Sel(s), ovals, len(spans) - 1)
         else:  # R: kept as written (see _Rewards), for the writer; no solver here reads it
             p.expect_colon("the action of an R: entry")
             s_sel = _ref(p, St)
@@ -539,12 +787,9 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
                         r[k] /= sm
                     count, worst = count + 1, max(worst, dev)
     rescale_note("transition rows", count, worst)
-    osum = O.sum(axis=2)
-    dev = np.abs(osum - 1.0)
-    fix = (dev <= RENORM_TOL) & (dev > ROW_TOL) & (O >= 0).all(axis=2)
-    if fix.any():
-        O[fix] /= osum[fix][:, None]
-        rescale_note("observation rows", int(fix.sum()), float(np.abs(osum[fix] - 1.0).max()))
+    # Stored entries are at most the o_written entries logged: within MAX_NONZEROS already.
+    o_ptr, o_col, o_val = obs.finish()
+    rescale_note("observation rows", *_rescale_rows(o_ptr, o_col, o_val, Z))
 
     # -- arrays -----------------------------------------------------------------------------------
     indptr = np.zeros((A, S + 1), np.int64)
@@ -564,6 +809,13 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
         T_indices.append(np.array(idx, np.int32))
         T_probs.append(np.array(prb, np.float64))
 
+    O_indptr = np.zeros((A, S + 1), np.int64)
+    starts = o_ptr[::S]          # where each action's rows start
+    for a in range(A):
+        O_indptr[a] = o_ptr[a * S:(a + 1) * S + 1] - starts[a]
+    O_indices = [o_col[starts[a]:starts[a + 1]] for a in range(A)]
+    O_probs = [o_val[starts[a]:starts[a + 1]] for a in range(A)]
+
     domain: tuple = St.names if St.names else tuple(range(S))
     model = Model(
         name=name if name is not None else _stem(file),
@@ -575,7 +827,9 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
         T_indptr=indptr,
         T_indices=T_indices,
         T_probs=T_probs,
-        O=O,
+        O_indptr=O_indptr,
+        O_indices=O_indices,
+        O_probs=O_probs,
         init=init,
         meta={"format": "cassandra", "source": file, "discount": header.get("discount"),
               "values": header.get("values"), "rewards": rewards.entries, "notes": notes},
@@ -584,7 +838,7 @@ def parse_cassandra(text: str, file: str = "<string>", name: str | None = None) 
     def where(kind: str, a: int, s: int) -> Span | None:
         if kind == "init":
             return spans[init_span] if init_span >= 0 else None
-        src = (T_src if kind == "T" else O_src)[a, s]
+        src = (T_src if kind == "T" else obs.src)[a, s]
         # A row no entry touched: point at the action's declaration.
         return spans[src] if src >= 0 else Ac.decl_of(a)
 

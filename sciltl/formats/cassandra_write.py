@@ -110,6 +110,22 @@ def _rewards(m: Model, notes: list[str]) -> list[list[Any]]:
     return out
 
 
+def _obs_rows(m: Model, a: int) -> list[tuple[list[int], list[float]]]:
+    """Action ``a``'s observation rows from the sparse table: ``(observations, probabilities)``
+    per state, ascending, zeros left out (the file is sparse)."""
+    ptr = np.asarray(m.O_indptr[a], np.int64)
+    idx, prb = np.asarray(m.O_indices[a]), np.asarray(m.O_probs[a], float)
+    keep = prb != 0.0
+    if not keep.all():    # a model built by hand may store a zero
+        rows = np.repeat(np.arange(m.n_states), np.diff(ptr))
+        ptr = np.concatenate(([0], np.cumsum(np.bincount(rows[keep], minlength=m.n_states))))
+        idx, prb = idx[keep], prb[keep]
+    bounds = ptr.tolist()
+    i_l, p_l = idx.tolist(), prb.tolist()
+    return [(i_l[bounds[s]:bounds[s + 1]], p_l[bounds[s]:bounds[s + 1]])
+            for s in range(m.n_states)]
+
+
 def write_cassandra(model: Model, out: str | Path | IO[str],
                     discount: float | None = None) -> list[str]:
     """Write ``model`` as a ``.POMDP`` file (see the module doc); returns the notes on what the
@@ -192,14 +208,13 @@ def write_cassandra(model: Model, out: str | Path | IO[str],
             lab = "*" if aa is None else ac[aa]
             w("".join(f"T: {lab} : {st[s]} : {st[t]} {_num(q)}\n" for t, q in zip(succ, prob)))
     w("\n")
-    O = np.asarray(m.O, float)
-    same = (O == O[:1]).all(axis=(0, 2)) if A > 1 else np.zeros(S, bool)
+    orows = [_obs_rows(m, a) for a in range(A)]
     for s in range(S):
-        for aa in (every if same[s] else range(A)):
-            row = O[0 if aa is None else aa, s]
+        shared = A > 1 and all(orows[a][s] == orows[0][s] for a in range(1, A))
+        for aa in (every if shared else range(A)):
+            obs, prob = orows[0 if aa is None else aa][s]
             lab = "*" if aa is None else ac[aa]
-            w("".join(f"O: {lab} : {st[s]} : {ob[o]} {_num(row[o])}\n"
-                      for o in np.flatnonzero(row).tolist()))
+            w("".join(f"O: {lab} : {st[s]} : {ob[o]} {_num(q)}\n" for o, q in zip(obs, prob)))
     w("\n")
     if not rewards:
         w("R: * : * : * : * 0.0\n")

@@ -18,13 +18,22 @@ A POMDPX model is a dynamic Bayesian network over factored variables:
 - a table is ``TBL`` (``Entry`` = ``Instance`` + ``ProbTable``; ``*`` repeats the numbers for
   every value of its position, ``-`` takes one number per value, row-major over the ``-``
   positions; ``identity`` and ``uniform``; later entries override earlier ones; entries not
-  given are 0) or ``DD``, a decision diagram (see ``_DD``); both become one dense table;
+  given are 0) or ``DD``, a decision diagram (see ``_DD``); both become one dense table, as the
+  file spells it out (``dense_problem`` bounds it), and then its rows' non-zeros (``_Rows``);
+- a distribution (a table's row) must sum to 1: within ``ROW_TOL`` it is kept as written; within
+  what rounding its numbers to 6 significant digits explains (``ROUNDING_PER_ENTRY`` per
+  non-zero number: SARSOP's ``pomdpconvert`` writes such files) it is rescaled to sum to 1 and
+  noted in ``meta["notes"]``; further off, it is an error at the ``Entry`` that wrote the row;
 - ``Discount`` is kept in ``meta``; ``RewardFunction`` is checked to be XML and dropped.
+
+The model's rows are built from the factors' non-zeros only: a state's successors (its
+observations) are the combinations of the non-zero entries of its factors' rows, so the work
+and memory follow the model's non-zeros, never ``S x S`` or ``A x S x Z``.
 
 The XML is read with the standard library's expat parser, with document type declarations
 refused (so no entity can expand: no "billion laughs"), and every size (the product of the
-domains, each table, the transition rows) is checked against ``sciltl.core.limits`` before its
-array is made.
+domains, each table, the transitions' and observations' non-zeros) is checked against
+``sciltl.core.limits`` before its array is made.
 """
 from __future__ import annotations
 
@@ -37,7 +46,7 @@ from pathlib import Path
 import numpy as np
 
 from sciltl.core.limits import (MAX_ACTIONS, MAX_OBSERVATIONS, MAX_STATES, MAX_TABLE_ENTRIES,
-                                entries_problem, size_problem)
+                                dense_problem, entries_problem, size_problem)
 from sciltl.core.model import ROW_TOL, Model
 from sciltl.core.validate import validate_model
 from sciltl.errors import SciltlError, Span, read_bytes
@@ -201,9 +210,21 @@ def _var_name(prev: str, curr: str) -> str:
 _NUM = re.compile(r"[-+]?(?:[0-9]+(?:\.[0-9]*)?|\.[0-9]+)(?:[eE][-+]?[0-9]+)?\Z")
 
 
-def _table(doc: _Doc, cp: _El, spaces: dict[str, _Space], what: str
-           ) -> tuple[str, list[str], np.ndarray]:
-    """One ``CondProb``: (its variable, its parents, the table ``P[parents..., var]``)."""
+@dataclass
+class _CPT:
+    """One ``CondProb``, read: the table ``P[parents..., var]`` as the file spells it out, and
+    for a TBL which ``Entry`` last wrote each row (``src``, -1: none), to locate a bad row."""
+
+    var: str
+    parents: list[str]
+    table: np.ndarray
+    el: _El
+    entries: list[_El]
+    src: np.ndarray | None
+
+
+def _table(doc: _Doc, cp: _El, spaces: dict[str, _Space], what: str) -> _CPT:
+    """One ``CondProb`` as a dense table (its size checked first: ``dense_problem``)."""
     var_el, par_el, prm = cp.find("Var"), cp.find("Parent"), cp.find("Parameter")
     if var_el is None or prm is None:
         raise doc.err(f"a <CondProb> of {what} needs <Var> and <Parameter>", cp)
@@ -224,16 +245,19 @@ def _table(doc: _Doc, cp: _El, spaces: dict[str, _Space], what: str
         raise doc.err(f"unknown parameter type {kind!r} (POMDPX has TBL and DD)", prm)
     order = parents + names
     dims = [spaces[nm].n for nm in order]
-    size = prod(dims)
-    if size > MAX_TABLE_ENTRIES:
-        raise doc.err(f"the table of {names[0]} given {', '.join(parents) or 'nothing'} has "
-                      f"{size:,} entries, more than the limit of {MAX_TABLE_ENTRIES:,} "
-                      f"(MAX_TABLE_ENTRIES)", cp)
+    problem = dense_problem(prod(dims), f"the table of {names[0]} given "
+                                        f"{', '.join(parents) or 'nothing'}")
+    if problem is not None:
+        raise doc.err(problem, cp)
     table = np.zeros(dims)
     if kind == "DD":
         _DD(doc, prm, table, order, spaces).fill()
-        return names[0], parents, table
-    for entry in prm.all("Entry"):
+        return _CPT(names[0], parents, table, cp, [], None)
+    entries = prm.all("Entry")
+    # One int32 per row (a row is at least one float64: at most half the table's bytes), so a
+    # bad row's error can point at the entry that wrote it.
+    src = np.full(dims[:-1], -1, np.int32)
+    for e_ix, entry in enumerate(entries):
         inst, pt = entry.find("Instance"), entry.find("ProbTable")
         if inst is None or pt is None:
             raise doc.err("an <Entry> needs <Instance> and <ProbTable>", entry)
@@ -276,7 +300,8 @@ def _table(doc: _Doc, cp: _El, spaces: dict[str, _Space], what: str
                               f"{len(body)}", pt)
             vals = np.array([float(t) for t in body]).reshape(shape)
         table[tuple(sel)] = vals
-    return names[0], parents, table
+        src[tuple(sel[:-1])] = e_ix
+    return _CPT(names[0], parents, table, cp, entries, src)
 
 
 class _DD:
@@ -384,18 +409,115 @@ class _DD:
                 self.table[tuple(rows)] = 1.0
 
 
-def _check_rows(doc: _Doc, cp_el: _El, var: str, table: np.ndarray, what: str) -> None:
-    """Every distribution of the table (its last axis) sums to 1 and has no negative entry."""
-    if (table < 0).any():
-        raise doc.err(f"the table of {var} in {what} has a negative probability", cp_el)
-    sums = table.sum(axis=-1)
-    bad = np.argwhere(np.abs(np.atleast_1d(sums) - 1.0) > ROW_TOL)
-    if bad.size:
-        at = tuple(int(k) for k in bad[0]) if sums.ndim else ()
-        got = float(sums[at]) if sums.ndim else float(sums)
-        where = f" when its parents take the values {at} (0-based)" if sums.ndim else ""
-        raise doc.err(f"the distribution of {var} in {what} sums to {got:.12g}, not 1{where}"
-                      + (f", and {len(bad) - 1} more" if len(bad) > 1 else ""), cp_el)
+# SARSOP's ``pomdpconvert`` writes every probability with C++'s default stream precision, 6
+# significant digits (``0.0166667`` for 1/60), and zeros as ``0``: a non-zero entry p <= 1 is
+# off by at most half a unit in its 6th digit, at most 5e-7, and a zero is exact. A row of k
+# non-zero entries then sums to within k·5e-7 of 1; on top of it, ROW_TOL is what an exact row
+# already may be off by (the float sum). Such a row is rescaled (and noted), as the .POMDP
+# reader does with its RENORM_TOL; one further off is an error.
+ROUNDING_PER_ENTRY = 5e-7
+
+
+def _row_where(doc: _Doc, cpt: _CPT, spaces: dict[str, _Space], at: tuple[int, ...]
+               ) -> tuple[str, _El]:
+    """`` when a=x, b=y`` for the row ``at`` of the table, and the element that wrote it."""
+    where = (" when " + ", ".join(f"{nm}={spaces[nm].label(k)}"
+                                  for nm, k in zip(cpt.parents, at))) if cpt.parents else ""
+    el = cpt.el
+    if cpt.src is not None and int(cpt.src[at]) >= 0:
+        el = cpt.entries[int(cpt.src[at])]
+    return where, el
+
+
+def _check_rows(doc: _Doc, cpt: _CPT, spaces: dict[str, _Space], what: str,
+                notes: list[str]) -> None:
+    """Every distribution of the table (its last axis) has no negative entry and sums to 1:
+    within ROW_TOL as it is, or within the file's rounding (``ROUNDING_PER_ENTRY``), rescaled
+    in place and noted in ``notes``. A row further off is an error at the entry that wrote
+    it."""
+    table, var = cpt.table, cpt.var
+    if table.min() < 0:
+        neg = (table < 0).any(axis=-1)
+        at = tuple(int(k) for k in np.argwhere(np.atleast_1d(neg))[0])[:neg.ndim]
+        where, el = _row_where(doc, cpt, spaces, at)
+        raise doc.err(f"the table of {var} in {what} has a negative probability{where}", el)
+    sums = np.asarray(table.sum(axis=-1))
+    dev = np.abs(sums - 1.0)
+    fix = ~(dev <= ROW_TOL)
+    bad = np.zeros(sums.shape, bool)
+    if fix.any():
+        tol = np.count_nonzero(table[fix], axis=-1) * ROUNDING_PER_ENTRY + ROW_TOL
+        bad[fix] = ~(dev[fix] <= tol)
+    if bad.any():
+        at = tuple(int(k) for k in np.argwhere(np.atleast_1d(bad))[0])[:bad.ndim]
+        where, el = _row_where(doc, cpt, spaces, at)
+        more = int(bad.sum()) - 1
+        off = float(dev[at])
+        k = int(np.count_nonzero(table[at]))
+        why = (f" (off by {off:.2g}: more than rounding its {k} non-zero number"
+               f"{'s' if k != 1 else ''} to 6 digits explains, {k * ROUNDING_PER_ENTRY:.2g})"
+               if off < 1e-3 else "")
+        raise doc.err(f"the distribution of {var} in {what} sums to {float(sums[at]):.12g}, "
+                      f"not 1{where}{why}" + (f", and {more} more row{'s' if more > 1 else ''}"
+                                              if more else ""), el)
+    if fix.any():
+        # Only these rows change: one that sums to 1 within ROW_TOL keeps its bits.
+        if table.ndim == 1:
+            table /= sums
+        else:
+            table[fix] /= sums[fix][:, None]
+        n = int(fix.sum())
+        notes.append(f"{n} row{'s' if n > 1 else ''} of the table of {var} in {what} summed "
+                     f"to within {float(dev[fix].max()):.2g} of 1 (rounded numbers in the "
+                     f"file) and {'were' if n > 1 else 'was'} rescaled to sum to 1")
+
+
+class _Rows:
+    """A table's distributions by their non-zeros: row ``r`` (the parents' values, row-major)
+    has ``count[r]`` entries, columns ``cols[ptr[r]:ptr[r+1]]`` (ascending) with ``vals``."""
+
+    def __init__(self, count: np.ndarray, ptr: np.ndarray, cols: np.ndarray,
+                 vals: np.ndarray) -> None:
+        self.count, self.ptr, self.cols, self.vals = count, ptr, cols, vals
+        self.single = bool((count == 1).all())      # a deterministic table: no row grows
+
+    @classmethod
+    def of_table(cls, table: np.ndarray) -> _Rows:
+        flat = table.reshape(-1, table.shape[-1])
+        r, c = np.nonzero(flat)                 # row-major: columns ascending in each row
+        vals = flat[r, c]
+        # int32: a row has at most its variable's domain (<= MAX_STATES) entries, and a column
+        # times its stride stays below S or Z, so no product of them below overflows.
+        count = np.bincount(r, minlength=flat.shape[0]).astype(np.int32)
+        del r
+        ptr = np.zeros(flat.shape[0] + 1, np.int64)
+        np.cumsum(count, out=ptr[1:])
+        return cls(count, ptr, c.astype(np.int32), vals)
+
+    @classmethod
+    def identity(cls, n: int) -> _Rows:
+        """Row k is the value k with probability 1 (a fully observable variable), without the
+        n x n table."""
+        return cls(np.ones(n, np.int32), np.arange(n + 1, dtype=np.int64),
+                   np.arange(n, dtype=np.int32), np.ones(n))
+
+    def expand(self, r: np.ndarray) -> tuple[np.ndarray | None, np.ndarray, np.ndarray]:
+        """For entries in rows ``r``: each entry repeated once per non-zero of its row, in
+        order (``rep``, the entry each comes from; None: each once), with that non-zero's
+        column and value."""
+        if self.single:
+            pos = self.ptr[r]
+            return None, self.cols[pos], self.vals[pos]
+        c = self.count[r]
+        n = int(c.sum())
+        rep = np.repeat(np.arange(r.size), c)
+        pos = np.repeat(self.ptr[r] - (np.cumsum(c) - c), c) + np.arange(n)
+        return rep, self.cols[pos], self.vals[pos]
+
+
+def _strides(shape: tuple[int, ...]) -> list[int]:
+    """Row-major strides of a table's parent axes, to number its rows."""
+    return [prod(shape[k + 1:]) for k in range(len(shape))]
 
 
 # -- the model ------------------------------------------------------------------------------------
@@ -460,21 +582,23 @@ def parse_pomdpx(text: str | bytes, file: str = "<string>", name: str | None = N
     values = np.indices(dims).reshape(len(dims), -1).T.astype(np.int32)    # (S, V)
     prev_col = {v[1]: j for j, v in enumerate(svars)}
     curr_col = {v[2]: j for j, v in enumerate(svars)}
+    notes: list[str] = []
 
-    def tables(section: str, targets: dict[str, int]) -> dict[int, tuple[list[str], np.ndarray]]:
+    def tables(section: str, targets: dict[str, int]) -> dict[int, _CPT]:
         sec = root.find(section)
         if sec is None:
             raise doc.err(f"the model has no <{section}>", root)
-        out: dict[int, tuple[list[str], np.ndarray]] = {}
+        out: dict[int, _CPT] = {}
         for cp in sec.all("CondProb"):
-            var, parents, table = _table(doc, cp, spaces, f"<{section}>")
+            cpt = _table(doc, cp, spaces, f"<{section}>")
+            var = cpt.var
             if var not in targets:
                 raise doc.err(f"<{section}> gives {var!r}, which it cannot: it gives "
                               f"{', '.join(targets)}", cp.find("Var") or cp)
             if targets[var] in out:
                 raise doc.err(f"<{section}> gives {var!r} twice", cp.find("Var") or cp)
-            _check_rows(doc, cp, var, table, f"<{section}>")
-            out[targets[var]] = (parents, table)
+            _check_rows(doc, cpt, spaces, f"<{section}>", notes)
+            out[targets[var]] = cpt
         missing = [nm for nm, k in targets.items() if k not in out]
         if missing:
             raise doc.err(f"<{section}> gives no table for {', '.join(missing)}", sec)
@@ -482,106 +606,49 @@ def parse_pomdpx(text: str | bytes, file: str = "<string>", name: str | None = N
 
     # -- initial belief: P(s) = prod_i P(x_i | parents among the first step's variables) ------
     init = np.ones(S)
-    for j, (parents, table) in tables("InitialStateBelief", prev_col).items():
-        for nm in parents:
+    for j, cpt in tables("InitialStateBelief", prev_col).items():   # (small: S entries each)
+        for nm in cpt.parents:
             if nm not in prev_col:
                 raise doc.err(f"an initial belief can depend only on other state variables' "
                               f"first values, not on {nm!r}", root.find("InitialStateBelief")
                               or root)
-        at = tuple(values[:, prev_col[nm]] for nm in parents) + (values[:, j],)
-        init *= table[at]
+        at = tuple(values[:, prev_col[nm]] for nm in cpt.parents) + (values[:, j],)
+        init *= cpt.table[at]
 
-    # -- transitions: expanded variable by variable, keeping each row's nonzero successors -------
+    # -- transitions: T(s'|s,a) = prod_j P(x_j' | parents), one variable at a time -------------
     trans = tables("StateTransitionFunction", curr_col)
-    order = _dag_order(doc, trans, curr_col, root.find("StateTransitionFunction") or root)
-    T_indices: list[np.ndarray] = []
-    T_probs: list[np.ndarray] = []
-    indptr = np.zeros((A, S + 1), np.int64)
-    strides = [prod(dims[j + 1:]) for j in range(len(dims))]
-    total = 0
-    # Each table as its nonzero entries only, k a row (the most any row has): a row's successors
-    # then grow by k per variable, not by the variable's whole domain.
-    sparse: dict[int, tuple[np.ndarray, np.ndarray]] = {}
-    for j, (_, table) in trans.items():
-        flat = table.reshape(-1, dims[j])
-        k = max(int((flat > 0).sum(axis=1).max()), 1)
-        pick = np.argsort(flat <= 0, axis=1, kind="stable")[:, :k]
-        sparse[j] = (np.take_along_axis(flat, pick, 1).reshape(table.shape[:-1] + (k,)),
-                     pick.astype(np.int32).reshape(table.shape[:-1] + (k,)))
-    for a in range(A):
-        prob = np.ones((S, 1))
-        chosen: dict[int, np.ndarray] = {}
-        for j in order:
-            parents = trans[j][0]
-            idx: list[np.ndarray] = []
-            for nm in parents:
-                if nm == act.name:
-                    idx.append(np.full(prob.shape, a))
-                elif nm in prev_col:
-                    idx.append(np.broadcast_to(values[:, prev_col[nm]][:, None], prob.shape))
-                elif nm in curr_col:
-                    idx.append(chosen[curr_col[nm]])
-                else:
-                    raise doc.err(f"a transition cannot depend on the observation {nm!r}",
-                                  root.find("StateTransitionFunction") or root)
-            vals, cols = sparse[j]
-            d = vals.shape[-1]
-            width = prob.shape[1] * d
-            if S * width > MAX_TABLE_ENTRIES:
-                raise doc.err(f"expanding the transitions of {svars[j][2]} would hold "
-                              f"{S * width:,} entries, more than the limit of "
-                              f"{MAX_TABLE_ENTRIES:,} (MAX_TABLE_ENTRIES)",
-                              root.find("StateTransitionFunction") or root)
-            if idx:
-                fv, fc = vals[tuple(idx)], cols[tuple(idx)]
-            else:
-                fv = np.broadcast_to(vals, prob.shape + (d,))
-                fc = np.broadcast_to(cols, prob.shape + (d,))
-            prob = (prob[:, :, None] * fv).reshape(S, width)
-            chosen = {k: np.repeat(v, d, axis=1) for k, v in chosen.items()}
-            chosen[j] = fc.reshape(S, width)
-            # Keep the nonzero successors only, left-aligned: the width is the largest row.
-            keep = max(int((prob > 0).sum(axis=1).max()), 1)
-            ordr = np.argsort(prob <= 0, axis=1, kind="stable")[:, :keep]
-            prob = np.take_along_axis(prob, ordr, axis=1)
-            chosen = {k: np.take_along_axis(v, ordr, axis=1) for k, v in chosen.items()}
-        succ = sum(chosen[j] * strides[j] for j in range(len(dims)))
-        nz = prob > 0
-        total += int(nz.sum())
-        problem = entries_problem(total)
-        if problem:
-            raise doc.err(f"the model has {problem}", root.find("StateTransitionFunction") or root)
-        rows = np.repeat(np.arange(S), nz.sum(axis=1))
-        s_idx, p_val = np.asarray(succ)[nz], prob[nz]
-        o = np.lexsort((s_idx, rows))
-        indptr[a, 1:] = np.cumsum(nz.sum(axis=1))
-        T_indices.append(s_idx[o].astype(np.int32))
-        T_probs.append(p_val[o].astype(np.float64))
+    t_where = root.find("StateTransitionFunction") or root
+    order = _dag_order(doc, trans, curr_col, t_where)
+    for nm in (nm for j in trans for nm in trans[j].parents):
+        if nm != act.name and nm not in prev_col and nm not in curr_col:
+            raise doc.err(f"a transition cannot depend on the observation {nm!r}", t_where)
+    # Each table is dropped once its rows' non-zeros are taken (as are these below, before the
+    # model is validated): only the model's own arrays stay.
+    t_fac = {j: _Factor.of(trans.pop(j)) for j in sorted(trans)}
+    vcol = [values[:, j].astype(np.int64) for j in range(len(dims))]
+    T_indptr, T_indices, T_probs = _transitions(doc, t_fac, order, act, dims, vcol, prev_col,
+                                                curr_col, [v[2] for v in svars], t_where)
+    del t_fac
 
-    # -- observations: O(o | a, s') = prod_j P(o_j | a, s'), fully observed variables exactly ----
-    O = np.ones((A, S, 1))
+    # -- observations: O(o | a, s') = prod_k P(o_k | a, s'), fully observed variables exactly ----
+    # The factors: each ObsVar's table, then each fully observable variable as the identity of
+    # its value after the step; an observation is their values, the first one slowest.
+    o_where = root.find("ObsFunction") or root
+    o_fac: list[_Factor] = []
     if obsvars:
         obs_t = tables("ObsFunction", {o.name: k for k, o in enumerate(obsvars)})
-        for k, ov in enumerate(obsvars):
-            parents, table = obs_t[k]
-            oidx: list[np.ndarray] = []
-            for nm in parents:
-                if nm == act.name:
-                    oidx.append(np.arange(A)[:, None])
-                elif nm in curr_col:
-                    oidx.append(values[:, curr_col[nm]][None, :])
-                else:
+        for k in range(len(obsvars)):
+            for nm in obs_t[k].parents:
+                if nm != act.name and nm not in curr_col:
                     raise doc.err(f"an observation can depend on the action and the state "
-                                  f"reached, not on {nm!r}", root.find("ObsFunction") or root)
-            factor = (table[tuple(np.broadcast_arrays(*oidx))] if oidx
-                      else np.broadcast_to(table, (A, S, ov.n)))
-            factor = np.broadcast_to(factor, (A, S, ov.n))
-            O = (O[:, :, :, None] * factor[:, :, None, :]).reshape(A, S, -1)
+                                  f"reached, not on {nm!r}", o_where)
+            o_fac.append(_Factor.of(obs_t.pop(k)))
     for v in full:
         d = spaces[v[2]].n
-        exact = np.zeros((S, d))
-        exact[np.arange(S), values[:, curr_col[v[2]]]] = 1.0
-        O = (O[:, :, :, None] * exact[None, :, None, :]).reshape(A, S, -1)
+        o_fac.append(_Factor([v[2]], (d,), _Rows.identity(d)))
+    O_indptr, O_indices, O_probs = _observations(doc, o_fac, A, act, zdims, vcol, curr_col,
+                                                 o_where)
+    del o_fac, vcol
 
     parts = [[(o.name, o.label(k)) for k in range(o.n)] for o in obsvars]
     parts += [[(v[0], str(x)) for x in spaces[v[2]].values] for v in full]
@@ -604,13 +671,137 @@ def parse_pomdpx(text: str | bytes, file: str = "<string>", name: str | None = N
         var_names=tuple(v[0] for v in svars),
         domains=tuple(spaces[v[1]].values for v in svars), values=values,
         actions=tuple(act.label(k) for k in range(A)), observations=obs_names,
-        T_indptr=indptr, T_indices=T_indices, T_probs=T_probs, O=O, init=init,
-        meta={"format": "pomdpx", "source": file, "discount": discount})
+        T_indptr=T_indptr, T_indices=T_indices, T_probs=T_probs, O_indptr=O_indptr,
+        O_indices=O_indices, O_probs=O_probs, init=init,
+        meta={"format": "pomdpx", "source": file, "discount": discount, "notes": notes})
     validate_model(model, lambda kind, a, s: None)   # each table's rows were checked above
     return model
 
 
-def _dag_order(doc: _Doc, trans: dict[int, tuple[list[str], np.ndarray]],
+@dataclass
+class _Factor:
+    """One factor of a product (a table's variable given its parents): its parents, their
+    domains' sizes (the table's row axes) and the rows' non-zeros."""
+
+    parents: list[str]
+    shape: tuple[int, ...]
+    rows: _Rows
+
+    @classmethod
+    def of(cls, cpt: _CPT) -> _Factor:
+        return cls(cpt.parents, cpt.table.shape[:-1], _Rows.of_table(cpt.table))
+
+    def strides(self) -> list[int]:
+        return _strides(self.shape)
+
+
+_CSR = tuple[np.ndarray, list[np.ndarray], list[np.ndarray]]
+
+
+def _transitions(doc: _Doc, fac: dict[int, _Factor], order: list[int], act: _Space,
+                 dims: list[int], vcol: list[np.ndarray], prev_col: dict[str, int],
+                 curr_col: dict[str, int], names: list[str], where: _El) -> _CSR:
+    """``T(s' | s, a)`` as CSR rows per action: the state variables' factors multiplied in
+    ``order`` (a current-step parent before its child), each entry of a row one combination
+    of the factors' non-zeros (``_Rows.expand``), so the work and memory follow the
+    transitions' non-zeros, never ``S x S``. The entries are counted before each step makes
+    them (``entries_problem``)."""
+    A, S = act.n, len(vcol[0])
+    strides = _strides(tuple(dims))
+    T_indices: list[np.ndarray] = []
+    T_probs: list[np.ndarray] = []
+    T_indptr = np.zeros((A, S + 1), np.int64)
+    total = 0
+    for a in range(A):
+        row = np.arange(S, dtype=np.int64)     # each entry's state s, its successor so far
+        succ = np.zeros(S, np.int64)           # (the variables set so far), its probability
+        prob = np.ones(S)
+        every = True                           # row is still 0..S-1
+        for j in order:
+            f = fac[j]
+            r = np.zeros(row.size, np.int64)
+            for nm, st in zip(f.parents, f.strides()):
+                if nm == act.name:
+                    r += a * st
+                elif nm in prev_col:
+                    col_s = vcol[prev_col[nm]]
+                    r += (col_s if every else col_s[row]) * st
+                else:
+                    c = curr_col[nm]
+                    r += (succ // strides[c]) % dims[c] * st
+            problem = entries_problem(total + int(f.rows.count[r].sum()))
+            if problem is not None:
+                raise doc.err(f"expanding the transitions of {names[j]} (action "
+                              f"{act.label(a)}): {problem}", where)
+            rep, col, val = f.rows.expand(r)
+            if rep is not None:
+                row, succ, prob, every = row[rep], succ[rep], prob[rep], False
+            # The same products, in the same order, as the dense expansion made.
+            succ = succ + col * strides[j]
+            prob = prob * val
+            if not (prob > 0).all():           # a product that underflows is no entry
+                keep = prob > 0
+                row, succ, prob, every = row[keep], succ[keep], prob[keep], False
+        key = row * S + succ
+        if key.size > 1 and not (key[1:] > key[:-1]).all():
+            # A current-step parent sets a later variable first: order by successor.
+            o = np.argsort(key, kind="stable")
+            row, succ, prob = row[o], succ[o], prob[o]
+        total += row.size
+        np.cumsum(np.bincount(row, minlength=S), out=T_indptr[a, 1:])
+        T_indices.append(succ.astype(np.int32))
+        T_probs.append(prob)
+    return T_indptr, T_indices, T_probs
+
+
+def _observations(doc: _Doc, fac: list[_Factor], A: int, act: _Space, zdims: list[int],
+                  vcol: list[np.ndarray], curr_col: dict[str, int], where: _El) -> _CSR:
+    """``O(o | a, s')`` as CSR rows per action: a row's observations are the combinations of
+    its factors' non-zeros, made factor by factor (the first slowest), so they come out
+    ascending, and nothing is ``S x Z``. Every entry is counted before any is made: a state's
+    row has the product of its factors' non-zero counts."""
+    S = len(vcol[0])
+    zstrides = _strides(tuple(zdims))
+
+    def rows_of(f: _Factor, a: int) -> np.ndarray:
+        """The row of the factor's table for (a, s'), for every s'."""
+        r = np.zeros(S, np.int64)
+        for nm, st in zip(f.parents, f.strides()):
+            r += a * st if nm == act.name else vcol[curr_col[nm]] * st
+        return r
+
+    total = 0
+    for a in range(A):
+        n_row = np.ones(S, np.int64)
+        for f in fac:
+            n_row *= f.rows.count[rows_of(f, a)]
+        total += int(n_row.sum())
+    problem = entries_problem(total, "the observation table")
+    if problem is not None:
+        raise doc.err(f"the model has {problem}", where)
+    O_indices: list[np.ndarray] = []
+    O_probs: list[np.ndarray] = []
+    O_indptr = np.zeros((A, S + 1), np.int64)
+    for a in range(A):
+        row = np.arange(S, dtype=np.int64)
+        obs = np.zeros(S, np.int64)
+        prob = np.ones(S)
+        for k, f in enumerate(fac):
+            rep, col, val = f.rows.expand(rows_of(f, a)[row])
+            if rep is not None:
+                row, obs, prob = row[rep], obs[rep], prob[rep]
+            obs = obs + col * zstrides[k]
+            prob = prob * val
+        if not (prob > 0).all():               # a product that underflows is no entry
+            keep = prob > 0
+            row, obs, prob = row[keep], obs[keep], prob[keep]
+        np.cumsum(np.bincount(row, minlength=S), out=O_indptr[a, 1:])
+        O_indices.append(obs.astype(np.int32))
+        O_probs.append(prob)
+    return O_indptr, O_indices, O_probs
+
+
+def _dag_order(doc: _Doc, trans: dict[int, _CPT],
                curr_col: dict[str, int], where: _El) -> list[int]:
     """The state variables in an order where a current-step parent comes before its child."""
     done: list[int] = []
@@ -622,7 +813,7 @@ def _dag_order(doc: _Doc, trans: dict[int, tuple[list[str], np.ndarray]],
         if j in active:
             raise doc.err("the current-step variables depend on each other in a cycle", where)
         active.add(j)
-        for nm in trans[j][0]:
+        for nm in trans[j].parents:
             if nm in curr_col:
                 visit(curr_col[nm])
         active.discard(j)

@@ -19,11 +19,13 @@ valuations, observation valuations and choice labels kept. The result maps onto 
 - reward structures are not read.
 
 Storm builds the state space before the sizes can be checked, so ``MAX_STATES`` and
-``MAX_TABLE_ENTRIES`` are checked on Storm's model, before sciltl's arrays are made.
+``MAX_NONZEROS`` are checked on Storm's model, before sciltl's arrays are made. The observation
+table is stored by its non-zeros: one entry per action and state.
 """
 from __future__ import annotations
 
 import contextlib
+import operator
 import os
 import re
 import sys
@@ -40,6 +42,7 @@ from sciltl.core.validate import validate_model
 from sciltl.errors import CommandLineError, SciltlError, Span, read_text
 
 UNLABELLED = "tau"
+_CHUNK = 1 << 16       # rows of Storm's matrix read at a time
 _LOCATION = re.compile(r"\(([^()]*), line (\d+)(?:, column (\d+))?\)")
 _STORM_PREFIX = re.compile(r"^\w+Exception: ")
 _LOG_PREFIX = re.compile(r"^ERROR \([^)]*\): ")
@@ -226,7 +229,13 @@ def _obs_names(stormpy_model: Any, n_obs: int, order: list[str]) -> tuple[str, .
 def load_prism(path: str | Path, consts: Mapping[str, str] | None = None) -> Model:
     """Read a PRISM POMDP (see the module doc), with ``consts`` defining its undefined
     constants (the ``--const NAME=VALUE`` options)."""
-    path = Path(path)
+    sm, prog, text, file = _build(Path(path), consts)
+    return _to_model(sm, prog, text, file, Path(path).stem)
+
+
+def _build(path: Path, consts: Mapping[str, str] | None) -> tuple[Any, Any, str, str]:
+    """Storm's model of the program, the program with its constants defined, its text and
+    its file name."""
     file = str(path)
     text = read_text(path, "model file")   # a missing or unreadable file, in our words
     stormpy = _stormpy()
@@ -242,27 +251,117 @@ def load_prism(path: str | Path, consts: Mapping[str, str] | None = None) -> Mod
     opts.set_build_observation_valuations(True)
     opts.set_build_choice_labels(True)
     sm = _storm(file, text, stormpy.build_model, prog, options=opts)
-    return _to_model(sm, prog, text, file, path.stem)
+    return sm, prog, text, file
+
+
+def _choice_actions(sm: Any, file: str) -> tuple[np.ndarray, dict[str, int]]:
+    """The action of each choice, numbered in the order of the action's first choice; one label
+    per choice (none: ``tau``). Read one label at a time (Storm's choice sets), not one choice
+    at a time: a per-choice call through pybind is the cost on a large model."""
+    C = sm.nr_choices
+    per: list[tuple[str, np.ndarray]] = []
+    if sm.has_choice_labeling():
+        lab = sm.choice_labeling
+        for name in sorted(lab.get_labels()):
+            bv = lab.get_choices(name)
+            per.append((name, np.fromiter(bv, np.int64, count=bv.get_number_of_set_bits())))
+    n_labels = np.zeros(C, np.int64)
+    for _, cs in per:
+        n_labels[cs] += 1
+    many = np.flatnonzero(n_labels > 1)
+    if many.size:
+        c = int(many[0])
+        labels = [name for name, cs in per if np.isin(c, cs)]
+        raise SciltlError(f"{file}: a choice carries several action labels "
+                          f"({', '.join(labels)}); sciltl needs one action a choice")
+    unlabelled = np.flatnonzero(n_labels == 0)
+    if unlabelled.size:
+        per.append((UNLABELLED, unlabelled))
+    per = [(name, cs) for name, cs in per if cs.size]
+    per.sort(key=lambda t: int(t[1][0]))   # bit sets iterate ascending: [0] is the first
+    choice_act = np.empty(C, np.int64)
+    act_index: dict[str, int] = {}
+    for name, cs in per:
+        choice_act[cs] = act_index.setdefault(name, len(act_index))
+    return choice_act, act_index
+
+
+def _matrix_entries(tm: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``(entries per row, columns, values)`` of Storm's matrix, rows in order, each row by
+    ascending column as Storm keeps it.
+
+    Measured with stormpy 2.0: exhausting an iterator through pybind costs about 20 µs, so
+    reading the rows one by one costs 20 µs a row (18 s for rocks-4-20's 1.2 million choices),
+    and ``get_row`` leaks about 280 bytes a call. So the entries come from one iterator per chunk
+    of rows (about 1.5 µs an entry), and the rows' boundaries from the rows' first entries:
+    ``next(row_iter(c, c))`` is the very object the chunk's iterator yields again when it
+    reaches row ``c`` (pybind hands out the wrapper it already has for a reference), found by
+    identity. The boundaries found are checked; should that ever fail, the rows are read one
+    by one."""
+    C, nnz = int(tm.nr_rows), int(tm.nr_entries)
+    lens = np.zeros(C, np.int64)
+    cols = np.empty(nnz, np.int64)
+    vals = np.empty(nnz)
+    k = 0
+    column, value = operator.attrgetter("column"), operator.attrgetter("value")
+    for lo in range(0, C, _CHUNK):
+        # row_iter(lo, hi) runs through the end of row hi (hi = C would read past the matrix).
+        hi = min(lo + _CHUNK, C) - 1
+        firsts = [next(tm.row_iter(c, c), None) for c in range(lo, hi + 1)]
+        nonempty = np.flatnonzero([e is not None for e in firsts]) + lo
+        first_id = np.fromiter((id(e) for e in firsts if e is not None), np.uint64,
+                               count=nonempty.size)
+        flat = list(tm.row_iter(lo, hi))
+        n = len(flat)
+        if k + n > nnz:
+            break
+        # All of them alive at once: distinct objects have distinct ids.
+        flat_id = np.fromiter(map(id, flat), np.uint64, count=n)
+        starts = np.flatnonzero(np.isin(flat_id, first_id))
+        if starts.size != nonempty.size or (n > 0 and (starts.size == 0 or starts[0] != 0)) \
+                or not np.array_equal(flat_id[starts], first_id):
+            break
+        lens[nonempty] = np.diff(np.append(starts, n))
+        cols[k:k + n] = np.fromiter(map(column, flat), np.int64, count=n)
+        vals[k:k + n] = np.fromiter(map(value, flat), np.float64, count=n)
+        k += n
+        del firsts, flat
+    else:
+        up = np.ones(nnz, bool)
+        up[1:] = np.diff(cols) > 0
+        up[(np.cumsum(lens) - lens)[lens > 0]] = True
+        if k == nnz and up.all():
+            return lens, cols, vals
+    return _rows_one_by_one(tm)
+
+
+def _rows_one_by_one(tm: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """What ``_matrix_entries`` gives, read row by row (slow: the fallback, and its test)."""
+    lens = np.zeros(int(tm.nr_rows), np.int64)
+    cl: list[int] = []
+    vl: list[float] = []
+    for c in range(lens.size):
+        n0 = len(cl)
+        for e in tm.get_row(c):
+            cl.append(e.column)
+            vl.append(e.value)
+        lens[c] = len(cl) - n0
+    return lens, np.asarray(cl, np.int64), np.asarray(vl, np.float64)
 
 
 def _to_model(sm: Any, prog: Any, text: str, file: str, name: str) -> Model:
     S, Z = sm.nr_states, sm.nr_observations
     tm = sm.transition_matrix
-    labeling = sm.choice_labeling if sm.has_choice_labeling() else None
     # Actions in the order their first choice appears; one choice per action and state.
-    act_index: dict[str, int] = {}
-    choice_act = np.empty(sm.nr_choices, np.int64)
-    for c in range(sm.nr_choices):
-        labels = sorted(labeling.get_labels_of_choice(c)) if labeling is not None else []
-        if len(labels) > 1:
-            raise SciltlError(f"{file}: a choice carries several action labels "
-                              f"({', '.join(labels)}); sciltl needs one action a choice")
-        act = labels[0] if labels else UNLABELLED
-        choice_act[c] = act_index.setdefault(act, len(act_index))
+    choice_act, act_index = _choice_actions(sm, file)
     A = len(act_index)
-    problem = size_problem(S, A, Z) or entries_problem(int(tm.nr_entries))
+    problem = size_problem(S, A, Z)
     if problem:
         raise SciltlError(f"{file}: the model Storm built has {problem}")
+    problem = (entries_problem(int(tm.nr_entries))
+               or entries_problem(A * S, "the observation table"))
+    if problem:
+        raise SciltlError(f"{file}: in the model Storm built, {problem}")
     sv = sm.state_valuations
     seen = {v.name: [int(x) for x in sv.get_values_states(v)] for v in sv.get_all_variables()}
     variables = _variables(prog, text, seen)
@@ -270,23 +369,9 @@ def _to_model(sm: Any, prog: Any, text: str, file: str, name: str) -> Model:
     for j, (vn, dom, lo) in enumerate(variables):
         values[:, j] = np.asarray(seen[vn], np.int64) - lo
     actions = tuple(act_index)
-    # One pass over Storm's matrix into flat lists (its rows are sorted by column), then numpy:
-    # reading the entries one by one through pybind is the cost.
     C = sm.nr_choices
-    state_of = np.empty(C, np.int64)
-    for st in range(S):
-        state_of[tm.get_row_group_start(st):tm.get_row_group_end(st)] = st
-    cols: list[int] = []
-    probs: list[float] = []
-    count = np.zeros(C, np.int64)
-    for c in range(C):
-        n0 = len(cols)
-        for e in tm.get_row(c):
-            v = e.value
-            if v != 0.0:
-                cols.append(e.column)
-                probs.append(v)
-        count[c] = len(cols) - n0
+    groups: np.ndarray = np.asarray(sm.nondeterministic_choice_indices, np.int64)
+    state_of = np.repeat(np.arange(S, dtype=np.int64), groups[1:] - groups[:-1])
     key = choice_act * S + state_of
     uniq, first = np.unique(key, return_index=True)
     if uniq.size < C:
@@ -296,9 +381,14 @@ def _to_model(sm: Any, prog: Any, text: str, file: str, name: str) -> Model:
         raise SciltlError(f"{file}: in the state ({where}) two choices carry the action "
                           f"`{actions[int(choice_act[dup])]}`; sciltl needs one distribution "
                           f"per action and state (label them apart)")
+    row_lens, all_cols, all_vals = _matrix_entries(tm)
+    nonzero = all_vals != 0.0
+    row_of = np.repeat(np.arange(C, dtype=np.int64), row_lens)[nonzero]
+    col_arr = all_cols[nonzero].astype(np.int32)
+    prob_arr = all_vals[nonzero]
+    del all_cols, all_vals, nonzero
+    count = np.bincount(row_of, minlength=C)
     start = np.concatenate([[0], np.cumsum(count)])
-    col_arr = np.asarray(cols, np.int32)
-    prob_arr = np.asarray(probs, np.float64)
     available = np.zeros((A, S), bool)
     available[choice_act, state_of] = True
     indptr = np.zeros((A, S + 1), np.int64)
@@ -316,9 +406,11 @@ def _to_model(sm: Any, prog: Any, text: str, file: str, name: str) -> Model:
         order = np.lexsort((col_arr[take], np.repeat(state_of[mine], n)))
         T_indices.append(col_arr[take][order])
         T_probs.append(prob_arr[take][order])
-    obs = np.asarray(sm.observations, np.int64)
-    O = np.zeros((A, S, Z))
-    O[:, np.arange(S), obs] = 1.0
+    # Storm's observation is a function of the state: one entry per (action, state), 1.0.
+    obs = np.asarray(sm.observations, np.int32)
+    O_indptr = np.broadcast_to(np.arange(S + 1, dtype=np.int64), (A, S + 1)).copy()
+    O_indices = [obs.copy() for _ in range(A)]
+    O_probs = [np.ones(S) for _ in range(A)]
     init = np.zeros(S)
     init[list(sm.initial_states)] = 1.0
     init /= init.sum()
@@ -326,7 +418,8 @@ def _to_model(sm: Any, prog: Any, text: str, file: str, name: str) -> Model:
         name=name, var_names=tuple(v[0] for v in variables),
         domains=tuple(v[1] for v in variables), values=values, actions=actions,
         observations=_obs_names(sm, Z, [v[0] for v in variables]),
-        T_indptr=indptr, T_indices=T_indices, T_probs=T_probs, O=O, init=init,
+        T_indptr=indptr, T_indices=T_indices, T_probs=T_probs, O_indptr=O_indptr,
+        O_indices=O_indices, O_probs=O_probs, init=init,
         available=None if available.all() else available,
         meta={"format": "prism", "source": file})
     validate_model(model, lambda kind, a, s: None)   # Storm checked the rows

@@ -25,8 +25,8 @@ import numpy as np
 import yaml
 
 from sciltl.errors import Diagnostic, SciltlError, Span, read_text
-from sciltl.core.limits import MAX_STATES, size_problem
-from sciltl.core.model import Model
+from sciltl.core.limits import MAX_STATES, entries_problem, size_problem
+from sciltl.core.model import Model, csr_rows
 from sciltl.core.validate import validate_model
 
 _BaseLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
@@ -561,6 +561,16 @@ def _entries(ctx: _Ctx, blocks: list[tuple[int, Path_, Any]], acts: _Actions,
             np.concatenate([q[4] for q in parts]))
 
 
+def _selected_count(act: np.ndarray, rows: np.ndarray, A: int, S: int) -> int:
+    """How many entries ``_row_selection`` selects, all actions together (a ``*`` entry once
+    per action that does not give its row), counted without selecting them."""
+    own = act >= 0
+    star_rows = np.bincount(rows[~own], minlength=S)
+    pairs = np.unique(act[own] * S + rows[own])      # the rows each action gives itself
+    overridden = int(star_rows[pairs % S].sum()) if pairs.size else 0
+    return int(own.sum()) + A * int(star_rows.sum()) - overridden
+
+
 def _row_selection(act: np.ndarray, rows: np.ndarray, A: int, S: int) -> list[np.ndarray]:
     """Per action, the entries that define its rows: its own, plus ``*`` entries for rows it
     does not give itself (a row given for an action replaces the ``*`` row)."""
@@ -648,7 +658,7 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
     observations = _names(ctx, data["observations"], "observations", "observation")
     S, A, Z = int(values.shape[0]), len(actions), len(observations)
     too_big = size_problem(S, A, Z)
-    if too_big is not None:    # before the (A, S, Z) observation array and the others
+    if too_big is not None:    # before the (A, S) availability and row pointers
         ctx.fatal(f"the model has {too_big}", ("states",))
     states = _States(var_names, domains, values)
     acts = _Actions(actions)
@@ -755,6 +765,9 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
                 f"{states_name(var_names, domains, values, int(t_to[e]))}) is given twice",
                 t_path(e))
     ctx.check()
+    problem = entries_problem(_selected_count(t_act, t_from, A, S))
+    if problem is not None:     # before the rows are selected ('*' entries repeat per action)
+        ctx.fatal(problem, ("transitions",))
 
     indptr = np.zeros((A, S + 1), np.int64)
     T_indices: list[np.ndarray] = []
@@ -788,13 +801,22 @@ def _build(ctx: _Ctx, data: Any, file: str, default_name: str, spans: _Spans) ->
                 f"{states_name(var_names, domains, values, int(o_state[e]))}, "
                 f"{observations[int(o_obs[e])]}) is given twice", o_path(e))
     ctx.check()
-    O = np.zeros((A, S, Z))
-    for a, sel in enumerate(_row_selection(o_act, o_state, A, S)):
-        O[a, o_state[sel], o_obs[sel]] = o_prob[sel]
+    problem = entries_problem(_selected_count(o_act, o_state, A, S), "the observation table")
+    if problem is not None:
+        ctx.fatal(problem, ("observation",))
+    # Each (action, state, observation) is given once (duplicates were refused above), so the
+    # CSR rows hold the file's probabilities as written.
+    o_sel = _row_selection(o_act, o_state, A, S)
+    o_all = np.concatenate(o_sel) if o_sel else np.zeros(0, np.int64)
+    O_indptr, O_indices, O_probs = csr_rows(
+        A, S, np.repeat(np.arange(A), [x.size for x in o_sel]), o_state[o_all], o_obs[o_all],
+        o_prob[o_all])
+    del o_sel, o_all
 
     model = Model(name=name, var_names=var_names, domains=domains, values=values, actions=actions,
                   observations=observations, T_indptr=indptr, T_indices=T_indices, T_probs=T_probs,
-                  O=O, init=init, available=available, meta={**meta, "source": file})
+                  O_indptr=O_indptr, O_indices=O_indices, O_probs=O_probs, init=init,
+                  available=available, meta={**meta, "source": file})
 
     def last_entry(kind: str, a: int, s: int) -> Path_:
         if kind == "T":
@@ -838,12 +860,20 @@ def parse_yaml(text: str, file: str = "<string>", name: str = "model") -> Model:
 
 
 # -- the writer ---------------------------------------------------------------------------------
+# A name both dumpers write plain: a letter or '_' first (no number, no '.inf'), then letters,
+# digits and '_', and none of the words YAML 1.1 reads as a boolean or null.
+_PLAIN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+_YAML11_WORDS = {"y", "n", "yes", "no", "on", "off", "true", "false", "null"}
+
+
 def _flow(x: Any) -> str:
     """One YAML flow value quoted by the loader's rules (so names come back as the same names),
     and also by YAML 1.1's, which standard readers (``yaml.safe_load``) apply: there ``yes``,
     ``no``, ``on``, ``off``, ``0x10`` or ``12:30`` are not strings unless quoted."""
     if isinstance(x, (list, tuple)):
         return "[" + ", ".join(_flow(v) for v in x) + "]"
+    if isinstance(x, str) and _PLAIN.match(x) and x.lower() not in _YAML11_WORDS:
+        return x     # what the dumper writes, without its cost (65,536 names take seconds)
     s = _dump_flow(x, _Dumper)
     if isinstance(x, str) and yaml.safe_load(s) != x:
         s = _dump_flow(x, yaml.SafeDumper)
@@ -895,7 +925,8 @@ def write_yaml(model: Model, out: str | Path | IO[str], packed: bool | None = No
         return
     m = model
     if packed is None:
-        packed = sum(int(x.size) for x in m.T_probs) + int(np.count_nonzero(m.O)) > PACK_ABOVE
+        packed = (sum(int(x.size) for x in m.T_probs)
+                  + sum(int(np.count_nonzero(p)) for p in m.O_probs)) > PACK_ABOVE
     S, A = m.n_states, m.n_actions
     w = out.write
     w("# sciltl explicit POMDP model; schema: docs/model-yaml.md\n")
@@ -938,25 +969,32 @@ def write_yaml(model: Model, out: str | Path | IO[str], packed: bool | None = No
         w("".join(fmt.format(s, t, _float(p))
                   for s, t, p in zip(rows, m.T_indices[a].tolist(), m.T_probs[a].tolist())))
     w("observation:\n")
+    # Each action's rows as (state, observation, probability), zeros left out, by state and
+    # then observation (the CSR order).
+    o_rows = []
+    for a in range(A):
+        keep = m.O_probs[a] != 0.0
+        o_rows.append((np.repeat(np.arange(S), np.diff(m.O_indptr[a]))[keep],
+                       m.O_indices[a][keep], m.O_probs[a][keep]))
     same = (A > 1 and "*" not in m.actions
-            and all(np.array_equal(m.O[0], m.O[a]) for a in range(1, A)))
+            and all(all(np.array_equal(x, y) for x, y in zip(o_rows[0], o_rows[a]))
+                    for a in range(1, A)))
     # Every action observing alike is written once, as '*' (None here).
     o_acts: list[int | None] = [None] if same else list(range(A))
     for oa in o_acts:
-        Oa = m.O[0 if oa is None else oa]
+        ss, oo, pp = o_rows[0 if oa is None else oa]
         w(f"  {_flow('*' if oa is None else m.actions[oa])}:")
-        ss, oo = np.nonzero(Oa)
         if not ss.size:
             w(" []\n")
             continue
         if packed:
             w(" |\n")
             w("".join(f"    {s} {o} {_float(p)}\n"
-                      for s, o, p in zip(ss.tolist(), oo.tolist(), Oa[ss, oo].tolist())))
+                      for s, o, p in zip(ss.tolist(), oo.tolist(), pp.tolist())))
         else:
             w("\n")
             w("".join(f"  - [{s}, {_flow(m.observations[o])}, {_float(p)}]\n"
-                      for s, o, p in zip(ss.tolist(), oo.tolist(), Oa[ss, oo].tolist())))
+                      for s, o, p in zip(ss.tolist(), oo.tolist(), pp.tolist())))
     if m.available is not None:
         w("unavailable:")
         blocked = [(a, np.flatnonzero(~m.available[a])) for a in range(A)]

@@ -164,28 +164,52 @@ def successors(model: Model, ptr: np.ndarray, idx: np.ndarray, p: np.ndarray,
     Z = model.n_obs
     K = ptr.shape[0] - 1
     pk, ps, mass = _predict_pairs(model, ptr, idx, p, a)
-    joint = mass[:, None] * model.O[a][ps]          # P(s', o | b, a) per pair
     if pk.size == 0:
         z = np.zeros(0, np.int64)
         return Successors(z, z.copy(), np.zeros(0), np.zeros(1, np.int64), z.copy(),
                           np.zeros(0))
-    # Per belief its first pair; beliefs without pairs have none and get no children.
-    has = np.zeros(K, dtype=bool)
-    has[pk] = True
-    first = np.searchsorted(pk, np.flatnonzero(has))
-    norm = np.zeros((K, Z))
-    norm[has] = _segment_sums(np.ascontiguousarray(joint.T), first).T
-    r, o = np.nonzero(joint)                         # sorted by pair (belief, s'), then o
+    r, o, v = _joint(model, ps, mass, a)             # by pair (belief, s'), then o
+    if r.size == 0:
+        z = np.zeros(0, np.int64)
+        return Successors(z, z.copy(), np.zeros(0), np.zeros(1, np.int64), z.copy(),
+                          np.zeros(0))
     ck = pk[r] * Z + o
     order = np.argsort(ck, kind="stable")            # by child; states stay ascending
-    r, o, ck = r[order], o[order], ck[order]
+    r, o, v, ck = r[order], o[order], v[order], ck[order]
     cfirst = np.flatnonzero(np.r_[True, ck[1:] != ck[:-1]]) if ck.size else np.zeros(0, np.int64)
     cptr = np.append(cfirst, ck.size).astype(np.int64)
     uck = ck[cfirst]
     parent, obs = uck // Z, uck % Z
-    prob = norm[parent, obs]
-    cp = joint[r, o] / np.repeat(prob, np.diff(cptr))
+    # The normaliser of child (k, o) is np.sum of the column of O(a, ·, o)-weighted masses over
+    # all of k's predicted states, zeros included: laid out densely per child (its belief's
+    # pairs long, not Z), it is summed exactly as the dense column was.
+    first = np.searchsorted(pk, np.arange(K))        # each belief's first pair
+    npairs = np.searchsorted(pk, np.arange(K), side="right") - first
+    width = npairs[parent]
+    rows = np.zeros(width.size, np.int64)
+    np.cumsum(width[:-1], out=rows[1:])
+    flat = np.zeros(int(width.sum()))
+    g = np.repeat(np.arange(uck.size), np.diff(cptr))
+    flat[rows[g] + r - first[pk[r]]] = v
+    prob = _segment_sums(flat, rows)
+    cp = v / np.repeat(prob, np.diff(cptr))
     return Successors(parent, obs, prob, cptr, ps[r], cp)
+
+
+def _joint(model: Model, ps: np.ndarray, mass: np.ndarray,
+           a: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``P(s', o | b, a)`` of every predicted pair and observation with a non-zero product, as
+    ``(pair, o, mass · O(a, s', o))``, by pair then ``o``: the CSR rows of the predicted states
+    only."""
+    optr = model.O_indptr[a]
+    starts = optr[ps]
+    lens = optr[ps + 1] - starts
+    total = int(lens.sum())
+    offs = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(total)
+    r = np.repeat(np.arange(ps.size, dtype=np.int64), lens)
+    v = mass[r] * model.O_probs[a][offs]
+    keep = v != 0.0          # a product that underflows is no child, as in the dense table
+    return r[keep], model.O_indices[a][offs][keep].astype(np.int64), v[keep]
 
 
 def _one(b: SparseBelief) -> np.ndarray:

@@ -11,8 +11,13 @@ from sciltl.runtime.labeling_eval import eval_prop, letter_of
 
 
 def dense_O(model: Model) -> np.ndarray:
-    """The observation probabilities as one dense ``(A, S, Z)`` array: ``O[a, s', o]``."""
-    return np.asarray(model.O, dtype=np.float64)
+    """The observation probabilities as one dense ``(A, S, Z)`` array: ``O[a, s', o]`` (for
+    the tests' small models: it is ``A·S·Z`` floats)."""
+    out = np.zeros((model.n_actions, model.n_states, model.n_obs))
+    for a in range(model.n_actions):
+        rows = np.repeat(np.arange(model.n_states), np.diff(model.O_indptr[a]))
+        out[a, rows, model.O_indices[a]] = model.O_probs[a]
+    return out
 
 
 def update_dense(model: Model, b: np.ndarray, a: int, o: int) -> np.ndarray:
@@ -25,7 +30,7 @@ def update_dense(model: Model, b: np.ndarray, a: int, o: int) -> np.ndarray:
     for s in range(S):
         for k in range(indptr[s], indptr[s + 1]):
             T[s, model.T_indices[a][k]] += model.T_probs[a][k]
-    unnorm = model.O[a, :, o] * (b @ T)
+    unnorm = dense_O(model)[a, :, o] * (b @ T)
     z = unnorm.sum()
     if not z > 0.0:
         raise SciltlError(f"observation {model.observations[o]!r} is impossible after action "

@@ -44,7 +44,12 @@ def have_stormpy() -> bool:
 
 def is_fully_observable(model: Model) -> bool:
     """Every observation that an action can produce identifies the state reached."""
-    return bool(((model.O > 0.0).sum(axis=1) <= 1).all())
+    for a in range(model.n_actions):
+        # An observation in two rows (states) of action a's observation table is ambiguous.
+        seen = model.O_indices[a][model.O_probs[a] > 0.0]
+        if seen.size and np.bincount(seen, minlength=model.n_obs).max() > 1:
+            return False
+    return True
 
 
 def point_init(model: Model) -> int:

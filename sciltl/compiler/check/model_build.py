@@ -15,11 +15,16 @@ import numpy as np
 from sciltl.compiler.syntax import ast as A
 from sciltl.errors import Diagnostic, DiagnosticBag, SciltlError, Span
 from sciltl.compiler.check.evaluate import Evaluator, ModelView, Scope, V
-from sciltl.core.limits import MAX_STATES, size_problem
-from sciltl.core.model import ROW_TOL, Model
+from sciltl.core.limits import MAX_STATES, entries_problem, size_problem
+from sciltl.core.model import ROW_TOL, Model, csr_rows
 
 # A `reachable` model numbers its states in the product of the domains with int64s.
 MAX_PRODUCT = 1 << 62
+
+# Table entries ``(row, column, probability)``, rows being the evaluated states (0..n-1) and
+# columns states (global numbers) or observations: what the builder produces for T and O
+# instead of dense ``(n, S)`` / ``(n, Z)`` tables.
+Entries = tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 @dataclass
@@ -517,8 +522,9 @@ class _Builder:
         return out
 
     # -- transitions
-    def transitions(self, a: str) -> tuple[list[tuple[np.ndarray, np.ndarray]], np.ndarray]:
-        """Outcomes ``(prob, next state)`` per evaluated state, and availability."""
+    def transitions(self, a: str) -> tuple[Entries, np.ndarray]:
+        """The transitions of ``a``: entries ``(state, next state, prob)`` with a positive
+        probability in the states where ``a`` is available, and that availability."""
         self._for_action(a)
         decl = self.sk.action_decls.get(a)
         live = np.ones(self.n, dtype=bool)
@@ -535,7 +541,7 @@ class _Builder:
             if assigns or self.sk.every:
                 raise self.ev.err("a `T` table and assignments cannot be mixed in one action",
                                   table)
-            return self._table_T(table, live), live
+            return self._keep(self._table_T(table), live), live
         owner: dict[str, A.Assign] = {}
         outcomes = [(np.ones(self.n), self.space.states.copy())]
         for st in assigns + self.sk.every:
@@ -545,7 +551,31 @@ class _Builder:
                                       f"{A.span_of(owner[t]).line})", st)
                 owner[t] = st
             outcomes = self._apply(st, outcomes, live, a)
-        return outcomes, live
+        return self._flatten(outcomes, live), live
+
+    def _flatten(self, outcomes: list[tuple[np.ndarray, np.ndarray]], live: np.ndarray
+                 ) -> Entries:
+        """The outcomes ``(prob, next state)`` (each over the evaluated states) as entries,
+        outcome by outcome (the order in which their probabilities are summed), those with a
+        positive probability in a live state only; counted before they are gathered (equal
+        ones are merged later, and the stored total checked again)."""
+        keeps = [live & (p > 0) for p, _ in outcomes]
+        problem = entries_problem(sum(int(k.sum()) for k in keeps))
+        if problem is not None:
+            raise SciltlError(f"in model `{self.sk.name}`, {problem}", self.sk.decl.name_span)
+        rows = np.arange(self.n)
+        if not outcomes:
+            return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+        return (np.concatenate([rows[k] for k in keeps]),
+                np.concatenate([np.asarray(s, np.int64)[k] for (_, s), k in zip(outcomes, keeps)]),
+                np.concatenate([p[k] for (p, _), k in zip(outcomes, keeps)]))
+
+    @staticmethod
+    def _keep(e: Entries, live: np.ndarray) -> Entries:
+        """The entries with a positive probability in a live state."""
+        rows, cols, ps = e
+        k = live[rows] & (ps > 0)
+        return rows[k], cols[k], ps[k]
 
     def _apply(self, st: A.Assign, outcomes, live: np.ndarray, a: str):
         var_pos = {v.name: i for i, v in enumerate(self.sk.vars)}
@@ -629,44 +659,72 @@ class _Builder:
         return self._weights(ch, self.sc, live, f"under `{a}`",
                              lambda e: self._split(self.ev.ev(e, self.sc), n, e), where)
 
-    def _const_matrix(self, t: A.Table, n_cols: int, cols: str) -> np.ndarray:
+    def _const_entries(self, t: A.Table, n_cols: int, cols: str) -> Entries:
+        """The non-zero entries of a table written out in the source, one row per state (all
+        of the product's states), as ``(state, column, prob)`` by state then column."""
         S = self.space.n_total
         if len(t.rows) != S:
             raise self.ev.err(f"`{t.which}` needs {S} rows (one per state), not {len(t.rows)}",
                               t)
         csc = replace(self.sc, vars=None, where="a table")
-        m = np.zeros((S, n_cols))
+        rs: list[np.ndarray] = []
+        cs: list[np.ndarray] = []
+        ps: list[np.ndarray] = []
         for r, row in enumerate(t.rows):
             if len(row) != n_cols:
                 raise self.ev.err(f"row {r + 1} of `{t.which}` has {len(row)} entries, not "
                                   f"{n_cols} (one per {cols})", row[0] if row else t)
+            vals = np.zeros(n_cols)     # one row at a time: the source spells it out anyway
             for c, x in enumerate(row):
                 v = self.ev.expect(self.ev.ev(x, csc), ("int", "real"), x, "a table entry")
                 if float(v.data) < 0:
                     raise self.ev.err(f"negative probability {float(v.data):g}", x)
-                m[r, c] = float(v.data)
-            total = m[r].sum()
+                vals[c] = float(v.data)
+            total = vals.sum()
             if abs(total - 1.0) > ROW_TOL:
                 name = self.sk.vars[0].labels[r] if self.sk.explicit else r
                 raise self.ev.err(f"row {r + 1} of `{t.which}` (state `{name}`) sums to "
                                   f"{total:.12g}, not 1", row[0])
-        return m
+            nz = np.flatnonzero(vals)
+            rs.append(np.full(nz.size, r, np.int64))
+            cs.append(nz)
+            ps.append(vals[nz])
+        return np.concatenate(rs), np.concatenate(cs), np.concatenate(ps)
 
-    def _table_T(self, t: A.Table, live: np.ndarray):
-        S = self.space.n_total
+    def _at_states(self, e: Entries) -> Entries:
+        """Entries of all the product's states (rows ascending) restricted to the evaluated
+        states, rows renumbered to them."""
+        r, c, p = e
+        counts = np.bincount(r, minlength=self.space.n_total)
+        ptr = np.concatenate([[0], np.cumsum(counts)])
+        st = self.space.states
+        lens = counts[st]
+        total = int(lens.sum())
+        take = np.repeat(ptr[st], lens) + np.arange(total) - np.repeat(np.cumsum(lens) - lens,
+                                                                       lens)
+        return np.repeat(np.arange(self.n), lens), c[take], p[take]
+
+    def _uniform_rows(self, n_cols: int, what: str) -> Entries:
+        """Every evaluated state to every column with probability ``1/n_cols`` (``uniform``):
+        ``n · n_cols`` entries, counted first."""
+        problem = entries_problem(self.n * n_cols, what)
+        if problem is not None:
+            raise SciltlError(f"in model `{self.sk.name}`, {problem}", self.sk.decl.name_span)
+        return (np.repeat(np.arange(self.n), n_cols), np.tile(np.arange(n_cols), self.n),
+                np.full(self.n * n_cols, 1.0 / n_cols))
+
+    def _table_T(self, t: A.Table) -> Entries:
         states = self.space.states
         if t.kind == "identity":
-            return [(np.ones(self.n), states.copy())]
+            return np.arange(self.n), states.copy(), np.ones(self.n)
         if t.kind == "uniform":
-            return [(np.full(self.n, 1.0 / S), np.full(self.n, j, dtype=np.int64))
-                    for j in range(S)]
-        m = self._const_matrix(t, S, "state")
-        return [(m[states, j], np.full(self.n, j, dtype=np.int64)) for j in range(S)
-                if m[states, j].any()]
+            return self._uniform_rows(self.space.n_total, "the transition table")
+        return self._at_states(self._const_entries(t, self.space.n_total, "state"))
 
     # -- observations
-    def observation(self, a: str) -> np.ndarray:
-        """``O[s', o]`` for action ``a`` over the evaluated states."""
+    def observation(self, a: str) -> Entries:
+        """The observations of action ``a`` over the evaluated states: entries ``(s', o,
+        prob)``, an ``(s', o)`` given more than once to be summed in the order given."""
         self._for_action(a)
         decl = self.sk.action_decls.get(a)
         tables = [s for s in (decl.body if decl else ()) if isinstance(s, A.Table)
@@ -689,24 +747,24 @@ class _Builder:
         raise self.ev.err(f"no observation function for action `{a}`: add an `observe` block or "
                           f"`O = ...`", decl if decl is not None else self.sk.decl)
 
-    def _table_O(self, t: A.Table) -> np.ndarray:
+    def _table_O(self, t: A.Table) -> Entries:
         Z = len(self.sk.observations)
         states = self.space.states
         if t.kind == "uniform":
-            return np.full((self.n, Z), 1.0 / Z)
+            return self._uniform_rows(Z, "the observation table")
         if t.kind == "identity":
             if Z != self.space.n_total:
                 raise self.ev.err(f"`O = identity` needs one observation per state ({Z} "
                                   f"observations, {self.space.n_total} states)", t)
-            return np.eye(Z)[states]
-        return self._const_matrix(t, Z, "observation")[states]
+            return np.arange(self.n), states.copy(), np.ones(self.n)
+        return self._at_states(self._const_entries(t, Z, "observation"))
 
-    def _observe(self, block: A.Observe, a: str) -> np.ndarray:
-        Z = len(self.sk.observations)
-        out = np.zeros((self.n, Z))
+    def _observe(self, block: A.Observe, a: str) -> Entries:
         done = np.zeros(self.n, dtype=bool)
         osc = replace(self.sc, observations=self.obs_index, where="an observation")
         errors: list[Diagnostic] = []
+        parts: list[Entries] = []
+        count = 0
         for case in block.cases:
             # Each case is checked even after an error in an earlier one: their errors are
             # independent, and all of them are reported.
@@ -714,24 +772,31 @@ class _Builder:
                 g = np.ones(self.n, dtype=bool) if case.guard is None else \
                     self._bool_mask(case.guard, osc, "the guard of `when`")
                 take = g & ~done
-                dist = self._obs_outcome(case.outcome, osc, take, a)
+                parts.append(self._obs_outcome(case.outcome, osc, take, a))
             except SciltlError as e:
                 errors.extend(e.diagnostics)
                 continue
-            out[take] = dist[take]
             done |= take
+            count += parts[-1][0].size
+            problem = entries_problem(count, "the observation table")
+            if problem is not None:     # entries as given, before equal ones are merged
+                raise SciltlError(f"in model `{self.sk.name}`, {problem}",
+                                  self.sk.decl.name_span)
         if errors:
             raise SciltlError(errors)
         if not done.all() and not self.probe:
             k = int(np.flatnonzero(~done)[0])
             raise self.ev.err(f"no case of this `observe` applies to state {self.space.name(k)}"
                               f" (add `otherwise => ...`)", block)
-        return out
+        return _concat(parts)
 
-    def _obs_outcome(self, ch, sc: Scope, live: np.ndarray, a: str) -> np.ndarray:
+    def _obs_outcome(self, ch, sc: Scope, live: np.ndarray, a: str) -> Entries:
+        """The entries of one case's outcome in the states ``live`` (those the case takes),
+        alternative by alternative: a state's observation given twice is summed in this order,
+        as the dense table accumulated it."""
         Z = len(self.sk.observations)
-        dist = np.zeros((self.n, Z))
         rows = np.arange(self.n)
+        parts: list[Entries] = []
         if isinstance(ch, (A.UniformChoice, A.WeightedChoice)):
             alts = self._weights(ch, sc, live, f"(an observation after `{a}`)",
                                  lambda e: self.ev.ev(e, sc))
@@ -749,12 +814,21 @@ class _Builder:
                                       f"`observations range` ({self.sk.observations[0]}.."
                                       f"{self.sk.observations[-1]}) in state "
                                       f"{self.space.name(k)}", node)
-                np.add.at(dist, (rows, np.clip(idx, 0, Z - 1)), np.where(live, weight, 0.0))
-                continue
-            self.ev.expect(v, ("obs",), node, "an observation outcome")
-            idx = np.broadcast_to(np.asarray(v.data, dtype=np.int64), (self.n,))
-            np.add.at(dist, (rows, idx), weight)
-        return dist
+            else:
+                self.ev.expect(v, ("obs",), node, "an observation outcome")
+                idx = np.broadcast_to(np.asarray(v.data, dtype=np.int64), (self.n,))
+            # A zero adds nothing to a sum that starts at 0.0: only the others are kept.
+            keep = live & (weight != 0)
+            parts.append((rows[keep], idx[keep], np.broadcast_to(weight, (self.n,))[keep]))
+        return _concat(parts)
+
+
+def _concat(parts: list[Entries]) -> Entries:
+    """Entries one after the other."""
+    if not parts:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
+    return (np.concatenate([q[0] for q in parts]), np.concatenate([q[1] for q in parts]),
+            np.concatenate([q[2] for q in parts]))
 
 
 def build_model(sk: ModelSkeleton, ev: Evaluator, sc: Scope) -> Model:
@@ -770,7 +844,7 @@ def build_model(sk: ModelSkeleton, ev: Evaluator, sc: Scope) -> Model:
     bag.raise_if_any()
     n = sk.n_states if states is None else int(states.size)
     too_big = size_problem(n, len(sk.actions), len(sk.observations))
-    if too_big is not None:     # before the (A, S, Z) observation array
+    if too_big is not None:     # before the (A, S) availability and row pointers
         raise SciltlError(f"model `{sk.name}` has {too_big}", sk.decl.name_span)
     space = StateSpace(sk, states)
     b = _Builder(sk, space, ev, sc, bag, probe=False)
@@ -822,12 +896,11 @@ def _reachable(sk: ModelSkeleton, ev: Evaluator, sc: Scope, bag: DiagnosticBag) 
         succ = []
         for a in sk.actions:
             try:
-                outcomes, live = b.transitions(a)
+                (_, nxt, _), _ = b.transitions(a)
             except SciltlError as e:
                 bag.extend(e)
                 return seen
-            for p, nxt in outcomes:
-                succ.append(nxt[live & (p > 0)])
+            succ.append(nxt)
         new = np.setdiff1d(np.unique(np.concatenate(succ)), seen, assume_unique=True)
         seen = np.union1d(seen, new)
         if seen.size > MAX_STATES:
@@ -841,7 +914,6 @@ def _reachable(sk: ModelSkeleton, ev: Evaluator, sc: Scope, bag: DiagnosticBag) 
 def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
     S = b.n
     A_ = len(sk.actions)
-    Z = len(sk.observations)
     init = None
     try:
         init = b.init()
@@ -850,17 +922,15 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
     indptr = np.zeros((A_, S + 1), dtype=np.int64)
     T_idx: list[np.ndarray] = []
     T_p: list[np.ndarray] = []
-    O = np.zeros((A_, S, Z))
+    O_indptr = np.zeros((A_, S + 1), dtype=np.int64)
+    O_idx: list[np.ndarray] = []
+    O_p: list[np.ndarray] = []
+    t_total = o_total = 0      # stored entries so far, checked against MAX_NONZEROS
     avail = np.ones((A_, S), dtype=bool)
     for ai, a in enumerate(sk.actions):
         try:
-            outcomes, live = b.transitions(a)
+            (rows, cols, ps), live = b.transitions(a)
             avail[ai] = live
-            rows = np.concatenate([np.arange(S)] * len(outcomes))
-            cols = np.concatenate([s for _, s in outcomes])
-            ps = np.concatenate([np.where(live, p, 0.0) for p, _ in outcomes])
-            keep = ps > 0
-            rows, cols, ps = rows[keep], cols[keep], ps[keep]
             ncol = sk.n_states
             if not b.probe and S != sk.n_states:   # reachable states only: renumber
                 # First, so the key below is rows * S + local (< 2**44): with the product's
@@ -870,13 +940,21 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
                     raise AssertionError("a successor outside the reachable states")
                 cols, ncol = local, S
             key = rows * ncol + cols
+            del rows, cols
             uniq, inv = np.unique(key, return_inverse=True)
+            del key
+            problem = entries_problem(t_total + uniq.size)
+            if problem is not None:     # stored entries, all actions together
+                raise SciltlError(f"in model `{sk.name}`, {problem}", sk.decl.name_span)
             probs = np.bincount(inv, weights=ps)
+            del inv, ps
             r = uniq // ncol
             indptr[ai, 1:] = np.cumsum(np.bincount(r, minlength=S))
             nxt = uniq % ncol
+            del uniq
             T_idx.append(nxt.astype(np.int32))
             T_p.append(probs)
+            t_total += probs.size
             if not b.probe:
                 sums = np.bincount(r, weights=probs, minlength=S)
                 bad = live & (np.abs(sums - 1.0) > ROW_TOL)
@@ -885,11 +963,21 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
                     decl = sk.action_decls.get(a, sk.decl)
                     raise b.ev.err(f"the transition probabilities of `{a}` sum to "
                                    f"{sums[k]:.12g}, not 1, in state {b.space.name(k)}", decl)
+            del r
         except SciltlError as e:
             bag.extend(e)
             continue
         try:
-            O[ai] = b.observation(a)
+            o_rows, o_obs, o_ps = b.observation(a)
+            ptr, ix, op = csr_rows(1, S, np.zeros(o_rows.size, np.int64), o_rows, o_obs, o_ps)
+            del o_rows, o_obs, o_ps
+            problem = entries_problem(o_total + ix[0].size, "the observation table")
+            if problem is not None:     # stored entries, all actions together
+                raise SciltlError(f"in model `{sk.name}`, {problem}", sk.decl.name_span)
+            O_indptr[ai] = ptr[0]
+            O_idx.append(ix[0])
+            O_p.append(op[0])
+            o_total += ix[0].size
         except SciltlError as e:
             bag.extend(e)
     if b.probe:
@@ -908,6 +996,7 @@ def _run(b: _Builder, sk: ModelSkeleton, bag: DiagnosticBag) -> Optional[Model]:
     domains = tuple(tuple(v.labels) for v in sk.vars)
     values = np.stack([i.astype(np.int32) for i in b.space.idx], axis=1)
     return Model(sk.name, names, domains, values, tuple(sk.actions), tuple(sk.observations),
-                 indptr, T_idx, T_p, O, init, avail if not avail.all() else None,
+                 indptr, T_idx, T_p, O_indptr, O_idx, O_p, init,
+                 avail if not avail.all() else None,
                  meta={"source": "inline", "explicit": sk.explicit,
                        "product_states": sk.n_states})

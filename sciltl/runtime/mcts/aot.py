@@ -63,7 +63,8 @@ SIGNATURES: dict[str, tuple[tuple[str, ...], str]] = {
 # Each bundle's fields, in order, in the same notation (kernels.py documents them).
 BUNDLES: dict[str, tuple[str, ...]] = {
     "ModelArrays": ("int64:2", "int32:1", "float64:1", "uint32:3", "float64:3", "int64:2",
-                    "int64:2", "bool", "float64:3", "float64:3", "int64:1", "uint8:2", "bool"),
+                    "int64:2", "bool", "int64:2", "int32:1", "float64:1", "float64:3", "bool",
+                    "int64:1", "int", "uint8:2", "bool"),
     "LabelArrays": ("int64:1", "int32:1", "float64:1", "int8:1", "int8:1", "float64:1",
                     "int64:1", "bool:1", "bool", "int32:1", "int32:1", "int64:1", "int32:1",
                     "bool", "float", "int64:1", "int"),
@@ -73,7 +74,8 @@ BUNDLES: dict[str, tuple[str, ...]] = {
                    "float", "float"),
     "Scratch": ("float64:1", "float64:1", "int32:1", "float64:1", "float64:1", "int64:1",
                 "bool:1", "bool:1", "uint8:1", "int32:1", "int32:1", "float64:1", "float64:1",
-                "float64:1", "float64:1", "float64:1", "float64:1", "int32:1", "float64:1"),
+                "float64:1", "float64:1", "float64:1", "float64:1", "int32:1", "float64:1",
+                "int64:1"),
     "Tree": ("int32:1", "int8:1", "int64:1", "int64:1", "int32:1", "int32:1", "int32:1",
              "int64:1", "float64:1", "int32:1", "uint8:1", "float64:1", "int32:1", "int32:1",
              "float64:1", "int64:1"),

@@ -27,7 +27,7 @@ import numpy as np
 
 from sciltl.core.dfa import DFA
 from sciltl.core.labels import ExtremeAtom, Labeling
-from sciltl.core.model import Model
+from sciltl.core.model import Model, obs_from_dense
 from sciltl.core.paths import user_cache
 from sciltl.runtime.belief import SparseBelief
 
@@ -134,7 +134,7 @@ def warm_kernels() -> float:
     model = Model(name="warmup", var_names=("s",), domains=(("s0", "s1", "s2"),),
                   values=np.arange(S, dtype=np.int32)[:, None], actions=("a", "b"),
                   observations=("x", "y"), T_indptr=T_indptr, T_indices=T_indices,
-                  T_probs=T_probs, O=O, init=np.full(S, 1.0 / S), available=avail)
+                  T_probs=T_probs, **obs_from_dense(O), init=np.full(S, 1.0 / S), available=avail)
     lab = Labeling([ExtremeAtom("max", np.arange(S), ">", 0.9)], [("atom", 0)], ["located"])
     dfa = DFA(props=("located",), delta=np.array([[0, 1], [1, 1]], dtype=np.int32), init=0,
               accepting=np.array([False, True]), trap=-1)

@@ -82,6 +82,9 @@ INITS = {name: code for code, name in enumerate(INIT_NAMES)}
 InitHook = Callable[[SparseBelief, int], "tuple[np.ndarray, np.ndarray] | None"]
 # sqrt(log N) and 1/sqrt(n) for small counts, looked up by UCB1 (index 0 unused: max(N, 1)).
 _NTAB = 1 << 14
+# The kernels keep the observation table densely too (``ModelArrays.Ot``) while it holds at
+# most this many entries (32 MiB): the size every model that loaded before sparse storage had.
+DENSE_O_LIMIT = 1 << 22
 _SQLOG = np.sqrt(np.log(np.maximum(np.arange(_NTAB), 1).astype(np.float64)))
 _RSQ = 1.0 / np.sqrt(np.maximum(np.arange(_NTAB), 1).astype(np.float64))
 _MASK64 = (1 << 64) - 1
@@ -117,26 +120,31 @@ def _fit(bundle: Any) -> Any:
 def model_arrays(model: Model) -> ModelArrays:
     """The model as the kernels read it: transitions flattened into one CSR (and padded)."""
     A, S = model.n_actions, model.n_states
-    offs = np.cumsum([0] + [len(x) for x in model.T_indices])
-    T_ptr = (np.asarray(model.T_indptr, dtype=np.int64) + offs[:-1, None]).astype(np.int64)
-    T_idx = np.concatenate([np.asarray(x, dtype=np.int32) for x in model.T_indices]) \
-        if A else np.zeros(0, np.int32)
-    T_p = np.concatenate([np.asarray(x, dtype=np.float64) for x in model.T_probs]) \
-        if A else np.zeros(0)
-    O = np.ascontiguousarray(model.O, dtype=np.float64)
-    # O[a, :, o] contiguous for updates, one copy per distinct observation matrix (a model
-    # whose sensor ignores the action, like the drone's, keeps one: a fifth of the memory).
+    T_ptr, T_idx, T_p = _flat_csr(model.T_indptr, model.T_indices, model.T_probs)
+    O_ptr, O_idx, O_p = _flat_csr(model.O_indptr, model.O_indices, model.O_probs)
+    # One observation matrix per distinct one (a model whose sensor ignores the action, like
+    # the drone's, keeps one: a fifth of the memory).
     o_act = np.zeros(A, np.int64)
     keep: list[int] = []
     for a in range(A):
         for i, b in enumerate(keep):
-            if np.array_equal(O[a], O[b]):
+            if _same_rows(model, a, b):
                 o_act[a] = i
                 break
         else:
             o_act[a] = len(keep)
             keep.append(a)
-    Ot = np.ascontiguousarray(O[keep].transpose(0, 2, 1)) if keep else np.zeros((0, 0, 0))
+    Z = model.n_obs
+    # O[a, :, o] contiguous when small: an update then reads one likelihood per successor
+    # instead of scanning its row; beyond the limit the kernels read the CSR (same bits).
+    dense_o = len(keep) * Z * S <= DENSE_O_LIMIT
+    if dense_o:
+        Ot = np.zeros((len(keep), Z, S))
+        for i, a in enumerate(keep):
+            rows = np.repeat(np.arange(S), np.diff(model.O_indptr[a]))
+            Ot[i, model.O_indices[a], rows] = model.O_probs[a]
+    else:
+        Ot = np.zeros((0, Z, 0))
     if model.available is None:
         avail = np.ones((1, 1), dtype=np.uint8)
         has = False
@@ -145,7 +153,28 @@ def model_arrays(model: Model) -> ModelArrays:
         has = True
     E_idx, E_p, E_lo, E_hi, ell = _padded(T_ptr, T_idx, T_p, A, S)
     return _fit(ModelArrays(T_ptr=T_ptr, T_idx=T_idx, T_p=T_p, E_idx=E_idx, E_p=E_p, E_lo=E_lo,
-                       E_hi=E_hi, ell=ell, O=O, Ot=Ot, o_act=o_act, avail=avail, has_avail=has))
+                       E_hi=E_hi, ell=ell, O_ptr=O_ptr, O_idx=O_idx, O_p=O_p, Ot=Ot,
+                       dense_o=bool(dense_o), o_act=o_act, n_obs=int(Z), avail=avail,
+                       has_avail=has))
+
+
+def _flat_csr(indptr: np.ndarray, indices: list[np.ndarray],
+              probs: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per-action CSR rows as one CSR over all actions: ``(ptr (A, S+1), idx int32, p)``."""
+    A = len(indices)
+    offs = np.cumsum([0] + [len(x) for x in indices])
+    ptr = (np.asarray(indptr, dtype=np.int64) + offs[:-1, None]).astype(np.int64)
+    idx = np.concatenate([np.asarray(x, dtype=np.int32) for x in indices]) \
+        if A else np.zeros(0, np.int32)
+    p = np.concatenate([np.asarray(x, dtype=np.float64) for x in probs]) if A else np.zeros(0)
+    return ptr, idx, p
+
+
+def _same_rows(model: Model, a: int, b: int) -> bool:
+    """Whether actions ``a`` and ``b`` have the same observation probabilities."""
+    return bool(np.array_equal(model.O_indptr[a], model.O_indptr[b])
+                and np.array_equal(model.O_indices[a], model.O_indices[b])
+                and np.array_equal(model.O_probs[a], model.O_probs[b]))
 
 
 def _padded(T_ptr: np.ndarray, T_idx: np.ndarray, T_p: np.ndarray, A: int, S: int) -> tuple:
@@ -396,19 +425,24 @@ def _sensing_states(model: Model, member: np.ndarray, cols: list[int]) -> np.nda
     ostart = np.concatenate([[0], np.cumsum(co)])[:-1]
     per = co[gid[mem]]                      # the alternatives of each member
     npairs = int(per.sum())
-    if npairs * max(model.n_obs, 1) * model.n_actions > REACH_MAX_EDGES:
+    # Each pair compares the two observation rows of every action: at least one entry each.
+    if npairs * model.n_actions > REACH_MAX_EDGES:
         return None                         # checked before the pairs are built
+    lens = [np.diff(model.O_indptr[a]) for a in range(model.n_actions)]
     keep = per > 0
     mem, per = mem[keep], per[keep]
     out = np.zeros(S, np.bool_)
     if not len(mem):
         return out
+    if sum(int(per @ ln[mem]) for ln in lens) > REACH_MAX_EDGES:
+        return None                         # the members' side of the comparisons
     pm = np.repeat(mem, per)
     first = np.concatenate([[0], np.cumsum(per)])[:-1]
     po = opp[np.repeat(ostart[gid[mem]] - first, per) + np.arange(npairs)]
+    if sum(int(ln[po].sum()) for ln in lens) > REACH_MAX_EDGES:
+        return None
     for a in range(model.n_actions):
-        Oa = model.O[a]
-        differ = np.any(np.abs(Oa[pm] - Oa[po]) > SENSE_TOL, axis=1)
+        differ = _rows_differ(model, a, pm, po, SENSE_TOL)
         disc = np.zeros(S, np.bool_)
         disc[mem] = np.logical_and.reduceat(differ, first)
         if not disc.any():
@@ -418,6 +452,29 @@ def _sensing_states(model: Model, member: np.ndarray, cols: list[int]) -> np.nda
         dst = np.asarray(model.T_indices[a], np.int64)
         hit = disc[dst] & (np.asarray(model.T_probs[a]) > 0) & member[src]
         out[src[hit]] = True
+    return out
+
+
+def _rows_differ(model: Model, a: int, pm: np.ndarray, po: np.ndarray,
+                 tol: float) -> np.ndarray:
+    """Per pair ``k``, whether ``|O(a, pm[k], o) - O(a, po[k], o)| > tol`` for some ``o``, from
+    the two CSR rows (the difference of a dense table's rows, exactly: ``x + (-y)`` is
+    ``x - y``, and an observation in one row only is its probability)."""
+    ptr, ix, p = model.O_indptr[a], model.O_indices[a], model.O_probs[a]
+    Z = max(model.n_obs, 1)
+    keys, vals = [], []
+    for rows, sign in ((pm, 1.0), (po, -1.0)):
+        starts = ptr[rows]
+        ln = ptr[rows + 1] - starts
+        total = int(ln.sum())
+        offs = np.repeat(starts - np.cumsum(ln) + ln, ln) + np.arange(total)
+        keys.append(np.repeat(np.arange(rows.size, dtype=np.int64), ln) * Z + ix[offs])
+        vals.append(sign * p[offs])
+    key = np.concatenate(keys)
+    uk, inv = np.unique(key, return_inverse=True)
+    d = np.bincount(inv.ravel(), weights=np.concatenate(vals), minlength=uk.size)
+    out = np.zeros(pm.size, np.bool_)
+    out[uk[np.abs(d) > tol] // Z] = True
     return out
 
 
@@ -443,7 +500,7 @@ def sense_potentials(model: Model, cl: CompiledLabeling, atoms: list[int],
     W: list[np.ndarray] = []
     if not atoms or not SENSE_WEIGHT > 0.0:
         return rows, np.zeros((0, S))
-    per = model.n_actions * S * max(model.n_obs, 1)      # one atom's pass over O
+    per = model.obs_nnz                   # one atom's pass over O
     edges = _n_edges(model)
     if per > REACH_MAX_EDGES or edges > REACH_MAX_EDGES:
         return rows, np.zeros((0, S))    # checked before any array of the search is built
@@ -559,10 +616,11 @@ def heur_arrays(cl: CompiledLabeling, dfa: DFA, model: Model | None = None) -> H
                       sense=sense, gamma=float(REACH_GAMMA), progress=float(PROGRESS_TOL)))
 
 
-def _scratch(S: int, A: int, cl: CompiledLabeling, Z: int) -> Scratch:
+def _scratch(S: int, A: int, cl: CompiledLabeling, Z: int, okey: int = 1) -> Scratch:
     """The work arrays for ``S`` states, ``A`` actions, ``Z`` observations and the labeling
     ``cl`` (``_lookahead`` writes ``A·Z`` soft values: a scratch for ``_letter`` alone may
-    pass 1 and 1)."""
+    pass 1 and 1); ``okey``: room for a prediction's (observation, state) pairs, for a model
+    without the dense ``Ot``."""
     na = max(cl.n_atoms, 1)
     return Scratch(acc=np.zeros(S), ones=np.ones(S), rb_idx=np.zeros(2 * S, np.int32),
                    rb_p=np.zeros(2 * S), val=np.zeros(na), cnt=np.zeros(na, np.int64),
@@ -572,7 +630,7 @@ def _scratch(S: int, A: int, cl: CompiledLabeling, Z: int) -> Scratch:
                    pidx=np.zeros(S, np.int32), pp=np.zeros(S), tau=np.zeros(na),
                    mu=np.zeros(cl.n_props), fstack=np.zeros(max(len(cl.prog_op), 1) + 1),
                    la=np.zeros(max(A, 1)), vr=np.zeros(na), cidx=np.zeros(S, np.int32),
-                   sv=np.zeros(max(A * Z, 1)))
+                   sv=np.zeros(max(A * Z, 1)), okey=np.zeros(max(okey, 1), np.int64))
 
 
 def _tree(nodes: int, pool: int, A: int) -> Tree:
@@ -683,7 +741,10 @@ class MCTSEngine:
             self._lab = labeling_arrays(self.cl, self.A)
             self._dfa = dfa_arrays(dfa)
             self._heur = heur_arrays(self.cl, dfa, model)
-        self._scr = _scratch(self.S, self.A, self.cl, model.n_obs)
+        okey = 1
+        if not self._model.dense_o and self._model.O_ptr.size:
+            okey = self.S * int(np.diff(self._model.O_ptr, axis=1).max())
+        self._scr = _scratch(self.S, self.A, self.cl, model.n_obs, okey)
         self._path = np.zeros(self.depth + 2, np.int64)
         self._cdf = np.zeros(self.S)
         self._rng = seed_state(seed)

@@ -64,7 +64,8 @@ ST_RUNNING, ST_ACCEPT, ST_TRAP, ST_STUCK = 0, 1, 2, 3
 # The bundles. Fields in the order of the positional tuples they replaced (plus eps).
 
 class ModelArrays(NamedTuple):
-    """The POMDP: transitions of all actions in one CSR, the same rows padded (ELL), O."""
+    """The POMDP: transitions of all actions in one CSR, the same rows padded (ELL); the
+    observations in one CSR, and densely too when that is small (``dense_o``)."""
 
     T_ptr: np.ndarray    # int64 (A, S+1): row (a, s) is T_idx/T_p[T_ptr[a, s]:T_ptr[a, s+1]]
     T_idx: np.ndarray    # int32: successors
@@ -74,9 +75,14 @@ class ModelArrays(NamedTuple):
     E_lo: np.ndarray     # int64 (A, S): each row's lowest successor (S for an empty row)
     E_hi: np.ndarray     # int64 (A, S): its highest (-1 for an empty row)
     ell: bool            # whether the padded rows are used (else the CSR)
-    O: np.ndarray        # float64 (A, S, Z): O[a, s', o]
-    Ot: np.ndarray       # float64 (M, Z, S): O[a, :, o] contiguous, per distinct matrix
+    O_ptr: np.ndarray    # int64 (A, S+1): row (a, s') is O_idx/O_p[O_ptr[a, s']:O_ptr[a, s'+1]]
+    O_idx: np.ndarray    # int32: observations, ascending in a row
+    O_p: np.ndarray      # float64: their probabilities (> 0)
+    Ot: np.ndarray       # float64 (M, Z, S): O[a, :, o] contiguous, per distinct matrix, when
+    #                      dense_o (else (0, Z, 0)): one load per successor instead of a row scan
+    dense_o: bool        # whether Ot is there
     o_act: np.ndarray    # int64 (A,): the matrix of Ot that action a uses
+    n_obs: int           # Z
     avail: np.ndarray    # uint8 (A, S): 0 where a is unavailable in s ((1, 1) when none are)
     has_avail: bool      # whether the model restricts actions at all
 
@@ -135,6 +141,8 @@ class Scratch(NamedTuple):
     vr: np.ndarray      # float64 (atoms,): reach potentials of a posterior (_lookahead)
     cidx: np.ndarray    # int32 (S,): a wide prediction's states, sorted (_lookahead)
     sv: np.ndarray      # float64 (A·Z,): the soft value of each posterior (_lookahead)
+    okey: np.ndarray    # int64: a prediction's (observation, state) pairs (_lookahead without
+    #                     the dense Ot): S times the longest observation row ((1,) with it)
 
 
 class HeurArrays(NamedTuple):
@@ -357,6 +365,83 @@ def _harvest_edges(bidx, boff, blen, a, T_ptr, T_idx, Ow, acc, didx, dp, doff):
 
 
 @njit(cache=True, inline="always")
+def _olik(a, j, o, O_ptr, O_idx, O_p):
+    """``O(a, j, o)`` from the CSR row (ascending observations; a row holds a few)."""
+    for e in range(O_ptr[a, j], O_ptr[a, j + 1]):
+        x = O_idx[e]
+        if x == o:
+            return O_p[e]
+        if x > o:
+            break
+    return 0.0
+
+
+@njit(cache=True)
+def _harvest_range_o(lo, hi, a, o, O_ptr, O_idx, O_p, acc, didx, dp, doff):
+    """``_harvest_range`` with the likelihoods read from the observation CSR (a model too big
+    for the dense ``Ot``): the same products added into the same four lanes (state ``j`` into
+    lane ``(j - lo) % 4`` up to the last full group of four, lane 0 after it), so the same
+    bits; a state with no mass adds ``+0.0`` there and is skipped here."""
+    n = 0
+    t0 = 0.0
+    t1 = 0.0
+    t2 = 0.0
+    t3 = 0.0
+    vmax = 0.0
+    vmin = np.inf
+    full = lo + ((hi - lo + 1) // 4) * 4
+    for j in range(lo, hi + 1):
+        w = acc[j]
+        if w == 0.0:
+            continue
+        acc[j] = 0.0
+        v = w * _olik(a, j, o, O_ptr, O_idx, O_p)
+        if not v > 0.0:
+            continue
+        didx[doff + n] = j
+        dp[doff + n] = v
+        n += 1
+        lane = (j - lo) & 3 if j < full else 0
+        if lane == 0:
+            t0 += v
+        elif lane == 1:
+            t1 += v
+        elif lane == 2:
+            t2 += v
+        else:
+            t3 += v
+        vmax = max(vmax, v)
+        vmin = min(vmin, v)
+    return n, (t0 + t1) + (t2 + t3), vmax, vmin
+
+
+@njit(cache=True)
+def _harvest_edges_o(bidx, boff, blen, a, o, T_ptr, T_idx, O_ptr, O_idx, O_p, acc, didx, dp,
+                     doff):
+    """``_harvest_edges`` with the likelihoods read from the observation CSR."""
+    n = 0
+    tot = 0.0
+    vmax = 0.0
+    vmin = np.inf
+    for k in range(blen):
+        s = bidx[boff + k]
+        for e in range(T_ptr[a, s], T_ptr[a, s + 1]):
+            j = T_idx[e]
+            w = acc[j]
+            if w != 0.0:
+                acc[j] = 0.0
+                v = w * _olik(a, j, o, O_ptr, O_idx, O_p)
+                if v > 0.0:
+                    didx[doff + n] = j
+                    dp[doff + n] = v
+                    n += 1
+                    tot += v
+                    vmax = max(vmax, v)
+                    vmin = min(vmin, v)
+    return n, tot, vmax, vmin
+
+
+@njit(cache=True, inline="always")
 def _update(bidx, bp, boff, blen, scale, a, o, model, acc, didx, dp, doff):
     """One pass of the exact belief update: ``v(j) = O(a, j, o) · Σ_s scale·b(s) T(s, a, j)``
     for the states ``j`` with ``v(j) > 0``, written unnormalized at ``d[doff:]``.
@@ -394,12 +479,20 @@ def _update(bidx, bp, boff, blen, scale, a, o, model, acc, didx, dp, doff):
     else:
         lo, hi, ne = _scatter_csr(bidx, bp, boff, blen, scale, a, T_ptr, T_idx, model.T_p,
                                   acc)
-    Ow = model.Ot[model.o_act[a], o]
-    if hi - lo < 4 * blen + 64:
-        n, tot, vmax, vmin = _harvest_range(lo, hi, Ow, acc, didx, dp, doff)
+    if not model.dense_o:
+        if hi - lo < 4 * blen + 64:
+            n, tot, vmax, vmin = _harvest_range_o(lo, hi, a, o, model.O_ptr, model.O_idx,
+                                                  model.O_p, acc, didx, dp, doff)
+        else:
+            n, tot, vmax, vmin = _harvest_edges_o(bidx, boff, blen, a, o, T_ptr, T_idx,
+                                                  model.O_ptr, model.O_idx, model.O_p, acc,
+                                                  didx, dp, doff)
+    elif hi - lo < 4 * blen + 64:
+        n, tot, vmax, vmin = _harvest_range(lo, hi, model.Ot[model.o_act[a], o], acc, didx, dp,
+                                            doff)
     else:
-        n, tot, vmax, vmin = _harvest_edges(bidx, boff, blen, a, T_ptr, T_idx, Ow, acc, didx,
-                                            dp, doff)
+        n, tot, vmax, vmin = _harvest_edges(bidx, boff, blen, a, T_ptr, T_idx,
+                                            model.Ot[model.o_act[a], o], acc, didx, dp, doff)
     if not tot > 0.0:
         n = 0
     return n, tot, vmax, vmin
@@ -593,17 +686,17 @@ def _sample_T(s, a, T_ptr, T_idx, T_p, st):
 
 
 @njit(cache=True, inline="always")
-def _sample_O(a, s2, O, st):
+def _sample_O(a, s2, O_ptr, O_idx, O_p, st):
+    # The row's observations in ascending order, as a scan of the dense row met them.
     u = _rand(st)
-    Z = O.shape[2]
     last = 0
-    for o in range(Z):
-        p = O[a, s2, o]
+    for e in range(O_ptr[a, s2], O_ptr[a, s2 + 1]):
+        p = O_p[e]
         if p > 0.0:
-            last = o
+            last = O_idx[e]
             u -= p
             if u < 0.0:
-                return o
+                return last
     return last
 
 
@@ -823,6 +916,32 @@ def _soft_value(q, m0, n, lab, dfa, heur, scr):
     return (D + 1 - d + phi) / (D + 2)
 
 
+@njit(cache=True, inline="always")
+def _la_value(pidx, pp, n, lo, hi, tot, vmax, vmin, a, o, Z, q, lab, dfa, heur, scr, thr_r,
+              thr_s):
+    """``_lookahead``'s value of one posterior ``pp[:n] / tot`` (after ``a``, ``o``): its soft
+    value, with the reach potentials of its support; kept in ``scr.sv[a·Z + o]``."""
+    m = _letter(pidx, pp, 0, n, lo, hi, tot, vmax, vmin, True, lab, scr) | lab.act_bits[a]
+    reach = heur.reach
+    W = heur.W
+    vr = scr.vr
+    sense = heur.sense
+    if W.shape[0] > 0:
+        for i in range(reach.shape[0]):
+            r = reach[i]
+            if r >= 0:
+                thr = thr_s if sense[i] > 0.0 else thr_r
+                x = 0.0
+                for k in range(n):
+                    w = W[r, pidx[k]]
+                    if w >= thr:
+                        x += pp[k] * w
+                vr[i] = x / tot
+    x = _soft_value(dfa.delta[q, m], m, n, lab, dfa, heur, scr)
+    scr.sv[a * Z + o] = x
+    return x
+
+
 @njit(cache=True)
 def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr, left):
     """One-step lookahead on the exact belief: ``scr.la[a]`` = the expectation, over the
@@ -839,25 +958,21 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr, left)
     T_idx = model.T_idx
     T_p = model.T_p
     Ot = model.Ot
+    dense_o = model.dense_o
+    O_ptr = model.O_ptr
+    O_idx = model.O_idx
+    O_p = model.O_p
     o_act = model.o_act
     has_avail = model.has_avail
-    delta = dfa.delta
-    act_bits = lab.act_bits
     ok = scr.ok
     acc = scr.acc
     pidx = scr.pidx
     pp = scr.pp
     la = scr.la
-    vr = scr.vr
     cidx = scr.cidx
-    sv = scr.sv
-    reach = heur.reach
-    W = heur.W
-    R = W.shape[0]
-    na = reach.shape[0]
+    okey = scr.okey
     A = ok.shape[0]
-    Z = Ot.shape[1]
-    sense = heur.sense
+    Z = model.n_obs
     # W = gamma^d: d <= k iff W >= gamma^k (less a rounding margin); 2 counts nothing
     thr_r = heur.gamma ** left * (1.0 - 1e-9) if left >= 0 else 2.0
     thr_s = heur.gamma ** (left - 1) * (1.0 - 1e-9) if left >= 1 else 2.0
@@ -891,40 +1006,66 @@ def _lookahead(bidx, bp, boff, blen, scale, q, model, lab, dfa, heur, scr, left)
             cidx[:nc].sort()
         tw = 0.0
         tv = 0.0
-        for o in range(Z):
-            Ow = Ot[o_act[a], o]
-            n = 0
-            tot = 0.0
-            vmax = 0.0
-            vmin = np.inf
+        if dense_o:
+            for o in range(Z):
+                Ow = Ot[o_act[a], o]
+                n = 0
+                tot = 0.0
+                vmax = 0.0
+                vmin = np.inf
+                for t in range(nc):
+                    j = np.int64(cidx[t]) if wide else lo + t
+                    v = acc[j] * Ow[j]
+                    if v > 0.0:
+                        pidx[n] = j
+                        pp[n] = v
+                        n += 1
+                        tot += v
+                        vmax = max(vmax, v)
+                        vmin = min(vmin, v)
+                if n == 0 or not tot > 0.0:
+                    continue
+                x = _la_value(pidx, pp, n, lo, hi, tot, vmax, vmin, a, o, Z, q, lab, dfa,
+                              heur, scr, thr_r, thr_s)
+                tv += tot * x
+                tw += tot
+        else:
+            # Only the observations some predicted state can give, ascending, each with its
+            # states in the prediction's order: the dense loop's posteriors and sums, without
+            # its Z scans of the prediction.
+            ne = 0
             for t in range(nc):
                 j = np.int64(cidx[t]) if wide else lo + t
-                v = acc[j] * Ow[j]
-                if v > 0.0:
-                    pidx[n] = j
-                    pp[n] = v
-                    n += 1
-                    tot += v
-                    vmax = max(vmax, v)
-                    vmin = min(vmin, v)
-            if n == 0 or not tot > 0.0:
-                continue
-            m = _letter(pidx, pp, 0, n, lo, hi, tot, vmax, vmin, True, lab, scr) | act_bits[a]
-            if R > 0:
-                for i in range(na):
-                    r = reach[i]
-                    if r >= 0:
-                        thr = thr_s if sense[i] > 0.0 else thr_r
-                        x = 0.0
-                        for k in range(n):
-                            w = W[r, pidx[k]]
-                            if w >= thr:
-                                x += pp[k] * w
-                        vr[i] = x / tot
-            x = _soft_value(delta[q, m], m, n, lab, dfa, heur, scr)
-            sv[a * Z + o] = x
-            tv += tot * x
-            tw += tot
+                if acc[j] > 0.0:
+                    for e in range(O_ptr[a, j], O_ptr[a, j + 1]):
+                        okey[ne] = np.int64(O_idx[e]) * nc + t
+                        ne += 1
+            okey[:ne].sort()
+            k = 0
+            while k < ne:
+                o = okey[k] // nc
+                n = 0
+                tot = 0.0
+                vmax = 0.0
+                vmin = np.inf
+                while k < ne and okey[k] // nc == o:
+                    t = okey[k] - o * nc
+                    k += 1
+                    j = np.int64(cidx[t]) if wide else lo + t
+                    v = acc[j] * _olik(a, j, o, O_ptr, O_idx, O_p)
+                    if v > 0.0:
+                        pidx[n] = j
+                        pp[n] = v
+                        n += 1
+                        tot += v
+                        vmax = max(vmax, v)
+                        vmin = min(vmin, v)
+                if n == 0 or not tot > 0.0:
+                    continue
+                x = _la_value(pidx, pp, n, lo, hi, tot, vmax, vmin, a, o, Z, q, lab, dfa,
+                              heur, scr, thr_r, thr_s)
+                tv += tot * x
+                tw += tot
         for t in range(nc):
             acc[cidx[t] if wide else lo + t] = 0.0
         la[a] = tv / tw if tw > 0.0 else 0.0
@@ -950,7 +1091,7 @@ def _lookahead2(bidx, bp, boff, blen, q, model, lab, dfa, heur, scr, out, left):
     rb_idx = scr.rb_idx
     rb_p = scr.rb_p
     A = ok.shape[0]
-    Z = model.Ot.shape[1]
+    Z = model.n_obs
     S = acc.shape[0]
     ok0 = ok.copy()
     zero = np.int64(0)
@@ -1039,7 +1180,10 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fres
     E_p = model.E_p
     E_lo = model.E_lo
     E_hi = model.E_hi
-    O = model.O
+    O_ptr = model.O_ptr
+    O_idx = model.O_idx
+    O_p = model.O_p
+    dense_o = model.dense_o
     Ot = model.Ot
     o_act = model.o_act
     ell = model.ell
@@ -1057,7 +1201,7 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fres
     A = ok.shape[0]
     buf = 0
     scale = 1.0
-    Z = Ot.shape[1]
+    Z = model.n_obs
     # the soft value of the current belief, from the lookahead that led to it; none (so the
     # next step is guided) after a step no lookahead chose
     cur = -np.inf
@@ -1094,7 +1238,7 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fres
                             break
                         a -= 1
         s2 = _sample_T(s, a, T_ptr, T_idx, T_p, st)
-        o = _sample_O(a, s2, O, st)
+        o = _sample_O(a, s2, O_ptr, O_idx, O_p, st)
         doff = buf * S
         # _update's steps, written out: through the extra call this loop ran at half speed
         if ell:
@@ -1102,7 +1246,15 @@ def _rollout(s, bidx, bp, boff, blen, q, depth, dmax, policy, geps, lsteps, fres
                                       acc)
         else:
             lo, hi, ne = _scatter_csr(bidx, bp, boff, blen, scale, a, T_ptr, T_idx, T_p, acc)
-        if hi - lo < 4 * blen + 64:
+        if not dense_o:
+            if hi - lo < 4 * blen + 64:
+                n, tot, vmax, vmin = _harvest_range_o(lo, hi, a, o, O_ptr, O_idx, O_p, acc,
+                                                      rb_idx, rb_p, doff)
+            else:
+                n, tot, vmax, vmin = _harvest_edges_o(bidx, boff, blen, a, o, T_ptr, T_idx,
+                                                      O_ptr, O_idx, O_p, acc, rb_idx, rb_p,
+                                                      doff)
+        elif hi - lo < 4 * blen + 64:
             n, tot, vmax, vmin = _harvest_range(lo, hi, Ot[o_act[a], o], acc, rb_idx, rb_p, doff)
         else:
             n, tot, vmax, vmin = _harvest_edges(bidx, boff, blen, a, T_ptr, T_idx,
@@ -1244,7 +1396,9 @@ def _search(n_sims, dmax, c, lam, policy, geps, lsteps, init, n_init, model, lab
     T_ptr = model.T_ptr
     T_idx = model.T_idx
     T_p = model.T_p
-    O = model.O
+    O_ptr = model.O_ptr
+    O_idx = model.O_idx
+    O_p = model.O_p
     avail = model.avail
     has_avail = model.has_avail
     delta = dfa.delta
@@ -1329,7 +1483,7 @@ def _search(n_sims, dmax, c, lam, policy, geps, lsteps, init, n_init, model, lab
             path[plen] = ka
             plen += 1
             s2 = _sample_T(s, a, T_ptr, T_idx, T_p, st)
-            o = _sample_O(a, s2, O, st)
+            o = _sample_O(a, s2, O_ptr, O_idx, O_p, st)
             child = act_child[ka]
             while child >= 0 and node_obs[child] != o:
                 child = node_sib[child]

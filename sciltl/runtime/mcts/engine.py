@@ -189,20 +189,28 @@ def _padded(T_ptr: np.ndarray, T_idx: np.ndarray, T_p: np.ndarray, A: int, S: in
     if K == 0 or A * S * K > 1.5 * nnz + 64 or S >= 2 ** 31:
         return (np.zeros((1, 1, 1), np.uint32), np.zeros((1, 1, 1)), np.zeros((1, 1), np.int64),
                 np.zeros((1, 1), np.int64), False)
-    start = T_ptr[:, :S]
+    # One action at a time: the temporaries (positions, masks) are S·K, not A·S·K (the drone
+    # at N = 32: 0.2 GB, not 1 GB, on top of the model).
+    E_idx = np.zeros((A, S, K), np.uint32)
+    E_p = np.zeros((A, S, K))
+    E_lo = np.empty((A, S), np.int64)
+    E_hi = np.empty((A, S), np.int64)
     slot = np.arange(K)
-    real = slot[None, None, :] < deg[:, :, None]
-    pos = start[:, :, None] + np.where(real, slot[None, None, :], 0)
-    pos = np.minimum(pos, max(len(T_idx) - 1, 0))
-    first = T_idx[pos] if len(T_idx) else np.zeros(pos.shape, np.int32)
-    E_idx = np.where(real | (deg[:, :, None] > 0), first, 0).astype(np.uint32)
-    E_p = np.where(real, T_p[pos] if len(T_p) else 0.0, 0.0).astype(np.float64)
-    succ = E_idx.astype(np.int64)
-    E_lo = np.where(real, succ, S).min(axis=2)
-    E_hi = np.where(real, succ, -1).max(axis=2)
-    # Rows without successors leave the range as it is.
-    E_lo[deg == 0] = S
-    E_hi[deg == 0] = -1
+    for a in range(A):
+        d = deg[a]
+        real = slot[None, :] < d[:, None]
+        pos = T_ptr[a, :S, None] + np.where(real, slot[None, :], 0)
+        np.minimum(pos, max(len(T_idx) - 1, 0), out=pos)
+        first = T_idx[pos] if len(T_idx) else np.zeros(pos.shape, np.int32)
+        E_idx[a] = np.where(real | (d[:, None] > 0), first, 0)
+        E_p[a] = np.where(real, T_p[pos] if len(T_p) else 0.0, 0.0)
+        del pos, first
+        succ = E_idx[a].astype(np.int64)
+        E_lo[a] = np.where(real, succ, S).min(axis=1)
+        E_hi[a] = np.where(real, succ, -1).max(axis=1)
+        # Rows without successors leave the range as it is.
+        E_lo[a, d == 0] = S
+        E_hi[a, d == 0] = -1
     return (np.ascontiguousarray(E_idx), np.ascontiguousarray(E_p), E_lo, E_hi, True)
 
 

@@ -97,3 +97,22 @@ def material() -> Path:
     if not p.is_dir():
         pytest.skip(f"SCILTL_MATERIAL={path} is not a folder")
     return p
+
+
+# Examples whose model is a third-party file that sciltl does not ship (its licence): the path
+# of that file in the shared material, which tests pass as ``--model``.
+THIRD_PARTY_MODELS = {"rocksample.sciltl": "pomdpx/RockSample_7_8.pomdpx",
+                      "rocksample11.sciltl": "pomdpx/RockSample_11_11.pomdpx"}
+
+
+def example_model(path: Path) -> str | None:
+    """The ``--model`` an example needs (None: its own); skips when that is third-party
+    material and ``SCILTL_MATERIAL`` is unset."""
+    rel = THIRD_PARTY_MODELS.get(path.name)
+    if rel is None:
+        return None
+    root = os.environ.get("SCILTL_MATERIAL")
+    if not root:
+        pytest.skip(f"{path.name} plans on {rel}, third-party material: SCILTL_MATERIAL is "
+                    "not set")
+    return str(Path(root) / rel)

@@ -24,6 +24,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+THIRD_PARTY = ("rocksample.sciltl", "rocksample11.sciltl")
+
 # A spec for a model file: a belief that becomes sure of a state other than the first, one
 # step or more after the start (so that a model whose start is one known state still searches).
 GENERIC = ('model "{path}";\npred sure := any s: b[s] > 0.6;\n'
@@ -46,7 +48,8 @@ def _examples() -> dict[str, Callable[[], Any]]:
 
     out: dict[str, Callable[[], Any]] = {}
     for p in sorted((ROOT / "examples").glob("*.sciltl")):
-        out[f"examples/{p.name}"] = lambda p=p: compile_file(p)
+        if p.name not in THIRD_PARTY:      # the material's (rocksample: RockSample's POMDPX)
+            out[f"examples/{p.name}"] = lambda p=p: compile_file(p)
     for p in sorted((ROOT / "bench" / "problems").glob("*.sciltl")):
         out[f"bench/problems/{p.name}"] = lambda p=p: compile_file(p)
     for name, consts in (("prism_line.sciltl", {"N": "3"}),

@@ -16,6 +16,7 @@ from sciltl.core.ltl import to_text
 from sciltl.compiler.syntax.parser import parse, parse_expr
 from sciltl.compiler.check.predicates import ExtAtom, LinAtom
 from sciltl.cli import main
+from sciltl.testing.dense import dense_O
 
 from conftest import EXAMPLES
 
@@ -28,7 +29,10 @@ def test_there_are_enough_examples():
 
 @pytest.mark.parametrize("path", EXAMPLE_FILES, ids=lambda p: p.name)
 def test_every_example_checks_clean(path, capsys):
-    assert main(["check", str(path)]) == 0
+    from tests.conftest import example_model
+
+    model = example_model(path)
+    assert main(["check", str(path), *(["--model", model] if model else [])]) == 0
     out = capsys.readouterr().out
     assert f"{path}: ok" in out
 
@@ -95,6 +99,7 @@ def test_drone_model_matches_reference(N, stay, diag):
                       {"N": str(N), "STAY": str(stay).lower(), "DIAG": str(diag).lower()})
     m = prog.model
     T, O, init = _reference_drone(N, stay, diag)
+    m_O = dense_O(m)
     assert m.n_states == N ** 4
     assert np.allclose(m.init, [init.get(s, 0.0) for s in range(m.n_states)])
     for ai, a in enumerate(m.actions):
@@ -105,7 +110,7 @@ def test_drone_model_matches_reference(N, stay, diag):
             assert all(abs(got[k] - T[a][s][k]) < 1e-12 for k in got)
         for s in range(m.n_states):
             want = [O[s].get(o, 0.0) for o in m.observations]
-            assert np.allclose(m.O[ai, s], want), (a, m.state_name(s))
+            assert np.allclose(m_O[ai, s], want), (a, m.state_name(s))
 
 
 def test_drone_state_order_and_names():
@@ -130,8 +135,9 @@ def test_tiger_tables():
     m = check_file(EXAMPLES / "tiger.sciltl").model
     assert m.domains == (("tiger_left", "tiger_right", "escaped", "eaten"),)
     listen = m.actions.index("listen")
-    assert np.allclose(m.O[listen, 0], [0.85, 0.15])
-    assert np.allclose(m.O[listen, 1], [0.15, 0.85])
+    m_O = dense_O(m)
+    assert np.allclose(m_O[listen, 0], [0.85, 0.15])
+    assert np.allclose(m_O[listen, 1], [0.15, 0.85])
     opl = m.actions.index("open_left")
     lo, hi = m.T_indptr[opl, 0], m.T_indptr[opl, 1]
     assert m.T_indices[opl][lo:hi].tolist() == [3] and m.T_probs[opl][lo:hi].tolist() == [1.0]
@@ -152,8 +158,9 @@ def test_weighted_observations_depend_on_action():
     m = check_file(EXAMPLES / "rover.sciltl").model
     sense, left = m.actions.index("sense"), m.actions.index("left")
     s = next(i for i in range(m.n_states) if m.state_name(i) == "(pos=0, rock=good, battery=2)")
-    assert np.allclose(m.O[sense, s], [0.6, 0.4, 0.0])
-    assert np.allclose(m.O[left, s], [0.0, 0.0, 1.0])
+    m_O = dense_O(m)
+    assert np.allclose(m_O[sense, s], [0.6, 0.4, 0.0])
+    assert np.allclose(m_O[left, s], [0.0, 0.0, 1.0])
 
 
 def test_set_overrides_constants():
@@ -361,6 +368,6 @@ def test_reachable_drone_equals_the_full_drone():
                                                           "pomdp drone reachable {")
     reach = check_text(src, "drone_r.sciltl").model
     assert reach.n_states == full.n_states == 256
-    assert np.array_equal(reach.values, full.values) and np.allclose(reach.O, full.O)
+    assert np.array_equal(reach.values, full.values) and np.allclose(dense_O(reach), dense_O(full))
     for a in range(full.n_actions):
         assert np.array_equal(reach.T_indices[a], full.T_indices[a])

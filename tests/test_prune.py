@@ -189,7 +189,11 @@ def test_every_shipped_spec_prunes_the_letters_highs_prunes(folder, monkeypatch)
 
     import numpy as np
     root = Path(__file__).resolve().parents[1]
+    from tests.conftest import THIRD_PARTY_MODELS
+
     for f in sorted((root / folder).glob("*.sciltl")):
+        if f.name in THIRD_PARTY_MODELS:
+            continue        # its model is third-party material (tests/test_rocksample.py)
         fast = compile_file(f)
         with monkeypatch.context() as mp:
             mp.setattr(P, "_one_row_feasible", highs)

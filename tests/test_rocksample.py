@@ -138,3 +138,27 @@ def test_a_check_from_the_initial_belief(rs):
     # The other rocks stay uniform.
     for r in range(2, 1 + k):
         assert b1.p[m.values[b1.idx, r] == 1].sum() == pytest.approx(0.5, abs=1e-12)
+
+
+def test_the_example_spec_samples_only_a_rock_it_is_sure_of(material: Path):
+    # examples/rocksample.sciltl on SARSOP's file: the predicates name the rocks' cells as the
+    # file's description places them (a wrong cell would make `sure_good_here` unreachable and
+    # every run a timeout), and a seeded closed-loop run reaches acceptance without sampling a
+    # rock under 90%: the DFA's trap is what such a sample would reach.
+    from sciltl.compiler.frontend import compile_file
+    from sciltl.compiler.labeling import lower
+    from sciltl.experiments.episodes import run_episode
+    from sciltl.runtime.labeling_eval import compile_labeling
+    from sciltl.runtime.limits import MCTSSettings
+
+    root = Path(__file__).resolve().parents[1]
+    spec = compile_file(root / "examples" / "rocksample.sciltl",
+                        model_path=str(material / "pomdpx" / "RockSample_7_8.pomdpx"))
+    m = spec.program.model
+    cl = compile_labeling(lower(spec.abstraction), m.n_states)
+    r = run_episode(m, cl, spec.dfa, MCTSSettings.of_options(sims=300), seed=0, horizon=30)
+    assert r.outcome == "accepted", r
+    acts = [m.actions[a] for a in r.actions]
+    assert acts.count("as") == 1 and acts[-1] != "as"
+    # It looked before it sampled: some check of a rock comes before the sample.
+    assert any(a.startswith("ac") for a in acts[:acts.index("as")])

@@ -92,7 +92,13 @@ def test_merging_equal_states_keeps_every_verdict():
         pool = rng.choice([-1.0, 0.0, 0.5, 1.0], size=(k, 3))
         A = pool[:, rng.integers(0, 3, n)]             # few distinct columns
         t = rng.uniform(-0.6, 0.6, k)
-        cons: list = [("row", A[i], float(t[i])) for i in range(k)]
+        # Each row names some states (the others' coefficients are 0): the states no
+        # constraint names become one column in _feasible, which must not change the answer.
+        cons: list = []
+        for i in range(k):
+            named = np.flatnonzero(rng.random(n) < 0.6)
+            A[i, np.setdiff1d(np.arange(n), named)] = 0.0
+            cons.append(("row", (named, A[i, named]), float(t[i])))
         lo, hi = np.zeros(n), np.ones(n)
         for kind in rng.choice(["lo", "hi"], size=int(rng.integers(0, 3))):
             idx = np.flatnonzero(rng.random(n) < 0.4)

@@ -162,3 +162,18 @@ def test_the_example_spec_samples_only_a_rock_it_is_sure_of(material: Path):
     assert acts.count("as") == 1 and acts[-1] != "as"
     # It looked before it sampled: some check of a rock comes before the sample.
     assert any(a.startswith("ac") for a in acts[:acts.index("as")])
+
+
+def test_letter_pruning_does_not_give_up_on_the_big_grid(material: Path):
+    # `sure_good_here` and `out` cannot both hold (the rover is on a rock's cell or has left),
+    # whatever the grid: the LP names the states its atoms name and folds the rest into one
+    # column, so the 249,856 states of (11,11) prune the same letters as the 12,800 of (7,8)
+    # (a dense row per atom ran past the work budget there, and pruned none).
+    from sciltl.compiler.frontend import compile_file
+
+    root = Path(__file__).resolve().parents[1]
+    pruned = [compile_file(root / "examples" / spec,
+                           model_path=str(material / "pomdpx" / f"{name}.pomdpx")).pruned
+              for spec, name in (("rocksample.sciltl", "RockSample_7_8"),
+                                 ("rocksample11.sciltl", "RockSample_11_11"))]
+    assert pruned == [2, 2]

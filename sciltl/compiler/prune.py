@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import functools
 import itertools
-from typing import Iterator
+from typing import Any, Iterator
 
 import numpy as np
 
@@ -31,9 +31,11 @@ from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom, PropExpr
 MAX_PROPS = 12            # 2**12 letters: beyond this the letters are not enumerated
 MAX_TERMS = 512           # conjunctions per letter before it is kept unchecked
 PRUNE_EPS = 1e-3          # thresholds loosened by at least this: sound for runtime eps up to it
-# Constraint entries (rows x states) of all the LPs of one DFA together, counted before the rows
-# are built: the dense rows and the merging of equal columns cost time in proportion; past the
-# budget the letters still undecided are kept (pruning less is always sound).
+# Constraint entries (rows x the states the program names) of all the LPs of one DFA together,
+# counted before the rows are built: the rows and the merging of equal columns cost time in
+# proportion; past the budget the letters still undecided are kept (pruning less is always
+# sound). The states no constraint names are one column (``_feasible``), so a predicate over a
+# few variables of a 250,000-state model costs what it names, not 250,000 columns.
 MAX_LP_WORK = 1 << 22
 
 # An atom literal: (atom index, True for the atom, False for its negation).
@@ -65,10 +67,11 @@ def _dnf(e: PropExpr, positive: bool, limit: int) -> list[frozenset[Literal]] | 
     return acc
 
 
-# One constraint of an LP over the belief ``b``: ("row", a, t) is ``a·b <= t`` with a dense ``a``;
-# ("lo", idx, v) is ``b[s] >= v`` and ("hi", idx, v) is ``b[s] <= v`` for every ``s`` in ``idx``.
-# Extreme atoms become bounds, so ``all s: b[s] < c`` over n states costs O(n), not n dense rows.
-Constraint = tuple[str, np.ndarray, float]
+# One constraint of an LP over the belief ``b``: ("row", (idx, a), t) is ``a·b[idx] <= t`` (``idx``
+# distinct, ascending; the other states' coefficients are 0); ("lo", idx, v) is ``b[s] >= v`` and
+# ("hi", idx, v) is ``b[s] <= v`` for every ``s`` in ``idx``. Extreme atoms become bounds, so
+# ``all s: b[s] < c`` over n states costs O(n), not n rows.
+Constraint = tuple[str, Any, float]
 
 
 def _rows(atom: LinearAtom | ExtremeAtom, positive: bool, n: int, eps: float
@@ -78,10 +81,11 @@ def _rows(atom: LinearAtom | ExtremeAtom, positive: bool, n: int, eps: float
     up = op in (">", ">=")              # relaxed to the closure, loosened by eps
     c = float(atom.c)
     if isinstance(atom, LinearAtom):
-        a = np.zeros(n)
-        np.add.at(a, np.asarray(atom.idx), np.asarray(atom.coef, float))
+        # a state named twice adds its coefficients, in order (as np.add.at on a dense row)
+        idx, inv = np.unique(np.asarray(atom.idx, np.int64), return_inverse=True)
+        a = np.bincount(inv.ravel(), weights=np.asarray(atom.coef, float), minlength=idx.size)
         # a·b >= c - eps  is  -a·b <= eps - c ;  a·b <= c + eps  as it is
-        return [[("row", -a, eps - c) if up else ("row", a, c + eps)]]
+        return [[("row", (idx, -a), eps - c) if up else ("row", (idx, a), c + eps)]]
     idx = np.asarray(atom.idx, np.int64)
     bound: Constraint = ("lo", idx, c - eps) if up else ("hi", idx, c + eps)
     # max > c: some state above c (an or); max < c: every state below (an and); min dually.
@@ -128,13 +132,30 @@ def _feasible(cons: list[Constraint], n: int) -> bool:
     alone, else by HiGHS)."""
     if not cons:
         return True
-    rows = [(a, t) for kind, a, t in cons if kind == "row"]
-    lo, hi = np.zeros(n), np.ones(n)
-    for kind, idx, v in cons:
+    # The program over the states it names, and one column for all the others: they have the
+    # same column (coefficients 0, bounds [0, 1]), so they enter only through their sum, a
+    # variable in [0, their count] (the merging below, done before anything is n long).
+    named = np.unique(np.concatenate([np.asarray(x[0] if kind == "row" else x, np.int64)
+                                      for kind, x, _ in cons]))
+    rest = n - int(named.size)
+    m = int(named.size) + (rest > 0)
+    rows = []
+    for kind, x, t in cons:
+        if kind == "row":
+            a = np.zeros(m)
+            a[np.searchsorted(named, x[0])] = x[1]
+            rows.append((a, t))
+    lo, hi = np.zeros(m), np.ones(m)
+    if rest > 0:
+        hi[-1] = float(rest)
+    for kind, x, v in cons:
         if kind == "lo":
-            lo[idx] = np.maximum(lo[idx], v)
+            pos = np.searchsorted(named, np.asarray(x, np.int64))
+            lo[pos] = np.maximum(lo[pos], v)
         elif kind == "hi":
-            hi[idx] = np.minimum(hi[idx], v)
+            pos = np.searchsorted(named, np.asarray(x, np.int64))
+            hi[pos] = np.minimum(hi[pos], v)
+    n = m
     k = len(rows)
     if k <= 1:
         # Most specs' letters are one row and bounds (the drone's all 244): no solver, and no
@@ -216,7 +237,9 @@ def _impossible(lab: Labeling, n_states: int, eps: float, P: int) -> list[int]:
         lps = _conjunctions(term, lab, n_states, eps)
         ok = lps is None
         for rows in lps or ():
-            work[0] += (sum(kind == "row" for kind, _, _ in rows) + 2) * n_states
+            named = sum(len(x[0]) if kind == "row" else len(x) for kind, x, _ in rows)
+            work[0] += (sum(kind == "row" for kind, _, _ in rows) + 2) * min(n_states,
+                                                                              named + 1)
             if work[0] > MAX_LP_WORK or _feasible(rows, n_states):
                 ok = True
                 break

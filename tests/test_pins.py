@@ -40,11 +40,12 @@ def test_same_bits_on_the_shared_material(name):
 
 @pytest.mark.parametrize("name", [n for n in _ids() if n.startswith(("examples/", "bench/"))])
 def test_the_kernels_sparse_path_gives_the_dense_paths_bits(name, monkeypatch):
-    # The kernels keep a dense copy of a small observation table (engine.DENSE_O_LIMIT); a
+    # The kernels keep a dense copy of a small observation table (engine.DENSE_O_*); a
     # big model's searches read the CSR rows instead, and must grow the same trees.
     import sciltl.runtime.mcts.engine as engine
 
     monkeypatch.setattr(engine, "DENSE_O_LIMIT", -1)
+    monkeypatch.setattr(engine, "DENSE_O_MAX", -1)
     got = pins.case_digest(CASES[name]())
     assert got["search"] == PINNED[name]["search"]
     assert got["episodes"] == PINNED[name]["episodes"]

@@ -82,9 +82,14 @@ INITS = {name: code for code, name in enumerate(INIT_NAMES)}
 InitHook = Callable[[SparseBelief, int], "tuple[np.ndarray, np.ndarray] | None"]
 # sqrt(log N) and 1/sqrt(n) for small counts, looked up by UCB1 (index 0 unused: max(N, 1)).
 _NTAB = 1 << 14
-# The kernels keep the observation table densely too (``ModelArrays.Ot``) while it holds at
-# most this many entries (32 MiB): the size every model that loaded before sparse storage had.
+# The kernels keep the observation table densely too (``ModelArrays.Ot``: one load per
+# successor instead of a row scan, 2-3x the simulations on the drone) while it holds at most
+# DENSE_O_LIMIT entries (32 MiB: the size of every model that loaded before sparse storage),
+# or at most DENSE_O_MAX (128 MiB) and DENSE_O_RATIO times the stored entries (the drone at
+# N = 32: 5.2M entries, as many as stored; RockSample(11,11)'s would be 120 times as many).
 DENSE_O_LIMIT = 1 << 22
+DENSE_O_MAX = 1 << 24
+DENSE_O_RATIO = 8
 _SQLOG = np.sqrt(np.log(np.maximum(np.arange(_NTAB), 1).astype(np.float64)))
 _RSQ = 1.0 / np.sqrt(np.maximum(np.arange(_NTAB), 1).astype(np.float64))
 _MASK64 = (1 << 64) - 1
@@ -137,7 +142,9 @@ def model_arrays(model: Model) -> ModelArrays:
     Z = model.n_obs
     # O[a, :, o] contiguous when small: an update then reads one likelihood per successor
     # instead of scanning its row; beyond the limit the kernels read the CSR (same bits).
-    dense_o = len(keep) * Z * S <= DENSE_O_LIMIT
+    cells = len(keep) * Z * S
+    dense_o = cells <= DENSE_O_LIMIT or (cells <= DENSE_O_MAX
+                                         and cells <= DENSE_O_RATIO * max(model.obs_nnz, 1))
     if dense_o:
         Ot = np.zeros((len(keep), Z, S))
         for i, a in enumerate(keep):

@@ -376,43 +376,69 @@ def _olik(a, j, o, O_ptr, O_idx, O_p):
     return 0.0
 
 
+@njit(cache=True, inline="always")
+def _wlik(w, a, j, o, O_ptr, O_idx, O_p):
+    """``w · O(a, j, o)``, with the row scanned only for a state that has mass: the product
+    the dense table gives (``0 · O`` is 0 there too)."""
+    return w * _olik(a, j, o, O_ptr, O_idx, O_p) if w != 0.0 else 0.0
+
+
 @njit(cache=True)
 def _harvest_range_o(lo, hi, a, o, O_ptr, O_idx, O_p, acc, didx, dp, doff):
     """``_harvest_range`` with the likelihoods read from the observation CSR (a model too big
-    for the dense ``Ot``): the same products added into the same four lanes (state ``j`` into
-    lane ``(j - lo) % 4`` up to the last full group of four, lane 0 after it), so the same
-    bits; a state with no mass adds ``+0.0`` there and is skipped here."""
+    for the dense ``Ot``): the same loop, the same products in the same four lanes, so the
+    same bits; a state without mass does not scan its row."""
     n = 0
-    t0 = 0.0
-    t1 = 0.0
-    t2 = 0.0
-    t3 = 0.0
-    vmax = 0.0
-    vmin = np.inf
-    full = lo + ((hi - lo + 1) // 4) * 4
-    for j in range(lo, hi + 1):
-        w = acc[j]
-        if w == 0.0:
-            continue
+    t0 = t1 = t2 = t3 = 0.0
+    x0 = x1 = x2 = x3 = 0.0
+    m0 = m1 = m2 = m3 = np.inf
+    j = lo
+    while j + 3 <= hi:
+        v0 = _wlik(acc[j], a, j, o, O_ptr, O_idx, O_p)
+        v1 = _wlik(acc[j + 1], a, j + 1, o, O_ptr, O_idx, O_p)
+        v2 = _wlik(acc[j + 2], a, j + 2, o, O_ptr, O_idx, O_p)
+        v3 = _wlik(acc[j + 3], a, j + 3, o, O_ptr, O_idx, O_p)
         acc[j] = 0.0
-        v = w * _olik(a, j, o, O_ptr, O_idx, O_p)
-        if not v > 0.0:
-            continue
+        acc[j + 1] = 0.0
+        acc[j + 2] = 0.0
+        acc[j + 3] = 0.0
         didx[doff + n] = j
-        dp[doff + n] = v
-        n += 1
-        lane = (j - lo) & 3 if j < full else 0
-        if lane == 0:
-            t0 += v
-        elif lane == 1:
-            t1 += v
-        elif lane == 2:
-            t2 += v
-        else:
-            t3 += v
-        vmax = max(vmax, v)
-        vmin = min(vmin, v)
-    return n, (t0 + t1) + (t2 + t3), vmax, vmin
+        dp[doff + n] = v0
+        n += v0 > 0.0
+        didx[doff + n] = j + 1
+        dp[doff + n] = v1
+        n += v1 > 0.0
+        didx[doff + n] = j + 2
+        dp[doff + n] = v2
+        n += v2 > 0.0
+        didx[doff + n] = j + 3
+        dp[doff + n] = v3
+        n += v3 > 0.0
+        t0 += v0
+        t1 += v1
+        t2 += v2
+        t3 += v3
+        x0 = max(x0, v0)
+        x1 = max(x1, v1)
+        x2 = max(x2, v2)
+        x3 = max(x3, v3)
+        m0 = min(m0, v0 if v0 > 0.0 else np.inf)
+        m1 = min(m1, v1 if v1 > 0.0 else np.inf)
+        m2 = min(m2, v2 if v2 > 0.0 else np.inf)
+        m3 = min(m3, v3 if v3 > 0.0 else np.inf)
+        j += 4
+    while j <= hi:
+        v0 = _wlik(acc[j], a, j, o, O_ptr, O_idx, O_p)
+        acc[j] = 0.0
+        didx[doff + n] = j
+        dp[doff + n] = v0
+        n += v0 > 0.0
+        t0 += v0
+        x0 = max(x0, v0)
+        m0 = min(m0, v0 if v0 > 0.0 else np.inf)
+        j += 1
+    return n, (t0 + t1) + (t2 + t3), max(max(x0, x1), max(x2, x3)), \
+        min(min(m0, m1), min(m2, m3))
 
 
 @njit(cache=True)

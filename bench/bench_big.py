@@ -120,6 +120,7 @@ def one(name: str, sims: int, depth: int, material: str | None) -> dict:
             eng.search(sims)
             best = max(best, sims / max(time.process_time() - c0, 1e-9))
         out[f"sims_per_cpu_s_{mode}"] = best
+        del eng        # before the next engine: the peak is one engine's, as in synth
     out["rss_peak_mib"] = _rss_mib()
     return out
 

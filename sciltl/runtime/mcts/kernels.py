@@ -1103,7 +1103,7 @@ def _lookahead2(bidx, bp, boff, blen, q, model, lab, dfa, heur, scr, out, left):
     """Two-step lookahead on the exact (normalized) belief: ``out[a]`` = the expectation,
     over the observation, of the value of the posterior after ``a``: 1 at acceptance, 0 at
     the trap, else the best ``_lookahead`` value of its allowed actions (-1 for ``a`` not
-    allowed). ``(A·Z)²`` posteriors: for a root, once per decision, not for every node. It
+    allowed). Up to ``(A·Z)²`` posteriors: for a root, once per decision, not for every node. It
     sees what one step cannot: a test whose answer makes the next treatment right, a move
     that makes the next measurement sharper. ``left``: the steps after ``a`` (``_lookahead``'s).
     Leaves ``scr.ok`` as it found it."""
@@ -1121,13 +1121,37 @@ def _lookahead2(bidx, bp, boff, blen, q, model, lab, dfa, heur, scr, out, left):
     S = acc.shape[0]
     ok0 = ok.copy()
     zero = np.int64(0)
+    # Per action only the observations some successor can give, ascending: the others' updates
+    # are empty and add nothing (RockSample(11,11): 2 to 4 of 244). Once per decision, so the
+    # two arrays are allocated here.
+    seen = np.zeros(Z, np.uint8)
+    obs = np.zeros(Z, np.int64)
+    T_ptr = model.T_ptr
+    T_idx = model.T_idx
+    O_ptr = model.O_ptr
+    O_idx = model.O_idx
     for a in range(A):
         if has_avail and ok0[a] == 0:
             out[a] = -1.0
             continue
         tw = 0.0
         tv = 0.0
-        for o in range(Z):
+        no = 0
+        for k in range(blen):
+            s = bidx[boff + k]
+            for e in range(T_ptr[a, s], T_ptr[a, s + 1]):
+                j = T_idx[e]
+                for f in range(O_ptr[a, j], O_ptr[a, j + 1]):
+                    x = O_idx[f]
+                    if seen[x] == 0:
+                        seen[x] = 1
+                        obs[no] = x
+                        no += 1
+        obs[:no].sort()
+        for t in range(no):
+            seen[obs[t]] = 0
+        for t in range(no):
+            o = obs[t]
             n, tot, vmax, vmin = _update(bidx, bp, boff, blen, 1.0, a, o, model, acc, rb_idx,
                                          rb_p, zero)
             if n == 0:

@@ -42,6 +42,9 @@ PARSE_ONLY = [
                             "runs one)"),
     (r"solve examples/drone\.sciltl --horizon 6\b", "the drone's exact solve at horizon 6 takes "
                                                      "minutes (docs/solver.md's numbers)"),
+    (r"--model path/to/RockSample_", "SARSOP's POMDPX is third-party material, not in the "
+                                     "repository (tests/test_rocksample.py runs the example on "
+                                     "it when SCILTL_MATERIAL is set)"),
 ]
 # Files a page's Python block reads that no shell line of that page writes.
 SETUP = {"json.md": ["sciltlc synth examples/tiger.sciltl --runs 2 --sims 50 --seed 0 "
@@ -130,10 +133,13 @@ def _sciltlc_line(line: str, monkeypatch, capsys, scratch: Path) -> None:
 
     argv = shlex.split(line)[1:]
     args = build_parser().parse_args(argv)
+    parse_only = any(re.search(p, line) for p, _ in PARSE_ONLY)
     for f in _inputs(args):
+        if parse_only and str(f).startswith("path/to/"):
+            continue        # a third-party file the reader brings (PARSE_ONLY says which)
         assert (ROOT / f).is_file() or (scratch / f).is_file(), \
             f"{line}: names {f}, which is neither in the repository nor written by a line above"
-    if any(re.search(p, line) for p, _ in PARSE_ONLY):
+    if parse_only:
         return
     if args.command in ("synth", "run"):
         argv = _shrink(argv)

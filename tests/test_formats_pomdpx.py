@@ -13,7 +13,7 @@ import pytest
 
 from sciltl.cli import main
 from sciltl.compiler.check.checker import check_file
-from sciltl.core.limits import MAX_TABLE_ENTRIES
+from sciltl.core.limits import MAX_STATES
 from sciltl.errors import SciltlError
 from sciltl.formats import load_model
 from sciltl.formats.pomdpx import parse_pomdpx
@@ -150,7 +150,7 @@ def test_missing_table_and_bad_xml():
 
 
 def test_sizes_are_checked_before_allocating():
-    big = (f"<StateVar vnamePrev='x0' vnameCurr='x1'><NumValues>{MAX_TABLE_ENTRIES}"
+    big = (f"<StateVar vnamePrev='x0' vnameCurr='x1'><NumValues>{MAX_STATES}"
            "</NumValues></StateVar><StateVar vnamePrev='y0' vnameCurr='y1'><NumValues>4"
            "</NumValues></StateVar>")
     msg, _, _ = _error(_px(big, "", ""))

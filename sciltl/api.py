@@ -5,7 +5,6 @@ import math
 from typing import Any
 
 from sciltl.compiler.frontend import CompiledSpec, compile_file
-from sciltl.compiler.labeling import lower
 from sciltl.runtime.controller import Controller
 from sciltl.runtime.exact.solve import (DEFAULT_MAX_NODES, DEFAULT_PRECISION, SolveResult,
                                         parse_horizon, solve)
@@ -38,13 +37,12 @@ def controller(spec: CompiledSpec, seed: int = 0, settings: MCTSSettings | None 
     s = settings if settings is not None else MCTSSettings.of_options(**options)
     if settings is not None and options:
         raise TypeError("give either settings or keyword options, not both")
-    return Controller.from_settings(spec.program.model, lower(spec.abstraction), spec.dfa, s,
-                                    seed=seed)
+    return Controller.from_settings(spec.program.model, spec.labeling, spec.dfa, s, seed=seed)
 
 
 def solve_spec(spec: CompiledSpec, horizon: int | None = 10,
                precision: float = DEFAULT_PRECISION,
                max_nodes: int = DEFAULT_MAX_NODES) -> SolveResult:
     """The exact optimum ``V*_horizon`` of a compiled spec (``horizon=None``: unbounded)."""
-    return solve(spec.program.model, lower(spec.abstraction), spec.dfa, horizon,
+    return solve(spec.program.model, spec.labeling, spec.dfa, horizon,
                  precision=precision, max_nodes=max_nodes)

@@ -11,7 +11,6 @@ from sciltl.compiler.abstraction import abstract
 from sciltl.compiler.check.checker import CheckedProgram, check_file
 from sciltl.formats.prism import parse_consts
 from sciltl.compiler.frontend import compile_program
-from sciltl.compiler.labeling import lower
 from sciltl.core import display
 from sciltl.core.ltl import to_text
 from sciltl.core.model import Model
@@ -38,7 +37,7 @@ def initial_verdict(prog: CheckedProgram, spec: str, backend: str = "auto",
     else None), the size of its DFA and the letters pruned as impossible (as ``dfa --json``
     lists them)."""
     c = compile_program(prog, spec, backend, timeout, eps)
-    cl = compile_labeling(lower(c.abstraction, eps=eps), prog.model.n_states)
+    cl = compile_labeling(c.labeling, prog.model.n_states)
     x0 = initial_state(prog.model, cl, c.dfa)
     return ((str(x0.status) if x0.status in (ACCEPTED, VIOLATED) else None), c.dfa.n_states,
             [int(x) for x in c.dfa.dont_care])

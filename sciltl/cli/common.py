@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from sciltl.compiler.frontend import CompiledSpec, compile_file
-from sciltl.compiler.labeling import lower
 from sciltl.core.labels import Labeling
 from sciltl.formats.prism import parse_consts
 from sciltl.runtime.limits import INIT_NAMES, MAX_THREADS, ROLLOUT_NAMES, MCTSSettings
@@ -173,7 +172,7 @@ def compile_spec(args: argparse.Namespace) -> tuple[CompiledSpec, Labeling]:
     """The checked model, the spec's DFA and its labels."""
     c = compile_file(args.file, args.spec, parse_sets(args.set), args.backend, args.model,
                      timeout=args.timeout, eps=args.eps, model_consts=parse_consts(args.const))
-    return c, lower(c.abstraction, eps=args.eps)
+    return c, c.labeling
 
 
 def settings_of(args: argparse.Namespace) -> MCTSSettings:

@@ -8,7 +8,7 @@ This is the Python API most users want::
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterable, Optional
 
@@ -19,7 +19,7 @@ from sciltl.compiler.automata import build_dfa, max_bound, resolve_backend
 from sciltl.compiler.check.checker import CheckedProgram, Spec, check_file, check_text
 from sciltl.compiler.labeling import lower
 from sciltl.compiler.prune import impossible_letters, prune
-from sciltl.core.labels import DEFAULT_EPS
+from sciltl.core.labels import DEFAULT_EPS, Labeling
 from sciltl.core import display, drawing
 from sciltl.core.dfa import DFA, MAX_DRAWN_PROPS, MAX_DRAWN_STATES
 from sciltl.core.ltl import to_text
@@ -36,6 +36,17 @@ class CompiledSpec:
     dfa: DFA
     backend: str
     pruned: int = 0          # letters no belief produces, made don't-cares (compiler.prune)
+    eps: float = DEFAULT_EPS         # the tolerance its beliefs are labeled with (SEMANTICS §4)
+    timeout: float = 30.0            # the DFA backend's time limit it was compiled under
+    _labeling: Labeling | None = field(default=None, repr=False, compare=False)
+
+    @property
+    def labeling(self) -> Labeling:
+        """The belief labeling of the spec's propositions, with its tolerance ``eps``: lowered
+        once and shared by the pruning, the controller, the solver and the command line."""
+        if self._labeling is None:
+            self._labeling = lower(self.abstraction, self.eps)
+        return self._labeling
 
     @property
     def name(self) -> str:
@@ -144,11 +155,13 @@ def compile_program(program: CheckedProgram, spec: Optional[str] = None, backend
         err.sources = program.sources  # type: ignore[attr-defined]
         raise err from None
     pruned = 0
+    lab = lower(ab, eps)
     if prune_letters:
-        bad = impossible_letters(lower(ab, eps), program.model.n_states, eps)
+        bad = impossible_letters(lab, program.model.n_states, eps)
         dfa = prune(dfa, bad)
         pruned = len(bad)
-    return CompiledSpec(program, s, ab, dfa, chosen, pruned)
+    return CompiledSpec(program, s, ab, dfa, chosen, pruned, eps=eps, timeout=timeout,
+                        _labeling=lab)
 
 
 def compile_file(path: str | Path, spec: Optional[str] = None, sets: dict[str, str] | None = None,
@@ -163,7 +176,12 @@ def compile_file(path: str | Path, spec: Optional[str] = None, sets: dict[str, s
 
 
 def compile_text(text: str, spec: Optional[str] = None, file: str = "<input>",
-                 sets: dict[str, str] | None = None, backend: str = "auto") -> CompiledSpec:
-    """Like ``compile_file``, from a source text."""
-    return compile_program(check_text(text, file, sets, all_specs=False), spec, backend)
+                 sets: dict[str, str] | None = None, backend: str = "auto",
+                 model_path: str | None = None, timeout: float = 30.0,
+                 eps: float = DEFAULT_EPS,
+                 model_consts: dict[str, str] | None = None) -> CompiledSpec:
+    """Like ``compile_file``, from a source text (``file`` names it in errors, and a
+    ``model "..."`` line is read relative to it)."""
+    return compile_program(check_text(text, file, sets, model_path, all_specs=False,
+                                      model_consts=model_consts), spec, backend, timeout, eps)
 

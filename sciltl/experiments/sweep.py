@@ -32,7 +32,6 @@ from typing import Any, Callable
 import yaml
 
 from sciltl.compiler.frontend import compile_file
-from sciltl.compiler.labeling import lower
 from sciltl.errors import SciltlError
 from sciltl.experiments.distributed import DaskEngine
 from sciltl.experiments.executors import ExperimentResult, iter_episodes
@@ -268,11 +267,11 @@ def run_sweep(plan: SweepPlan, jobs: int | None = None, scheduler: str | None = 
                     opts[k] = v
             key = (tuple(sorted(sets.items())), opts["backend"], opts["eps"])
             if key not in compiled:     # a model or DFA is compiled once per distinct setting
+                # pruned at the point's own tolerance, as synth --eps prunes
                 c = compile_file(plan.file, plan.spec, sets, opts["backend"],
-                                 str(plan.model) if plan.model else None)
+                                 str(plan.model) if plan.model else None, eps=opts["eps"])
                 m = c.program.model
-                compiled[key] = (c, m, compile_labeling(lower(c.abstraction, eps=opts["eps"]),
-                                                        m.n_states))
+                compiled[key] = (c, m, compile_labeling(c.labeling, m.n_states))
             c, m, cl = compiled[key]
             settings = MCTSSettings.of_options(
                 **{k: opts[k] for k in _SEARCH}, time_budget=opts["time_budget"])

@@ -282,3 +282,40 @@ def test_the_replay_in_chromium(browser, runs) -> None:
     assert browser.problems() == []
     assert all(u.startswith(("file:", "data:", "about:")) for u in browser.requests()), \
         browser.requests()
+
+
+HOSTILE = '<img src=x onerror="window.__pwned=1"><script>window.__pwned=1</script>'
+
+
+def test_a_hostile_run_file_shows_as_text_and_runs_nothing(browser, runs, tmp_path) -> None:
+    # A run file is shared: every string of it the page shows (the propositions, the atoms'
+    # text, operator and threshold, the actions and observations, the counts, the legend, the
+    # model's name) is shown as text, and the page's Content-Security-Policy runs its own
+    # script only, so markup in them is inert even where it would reach the page.
+    doc = json.loads(runs["tiger"].read_text())
+    tr = doc["trace"]
+    tr["propositions"] = [HOSTILE + p for p in tr["propositions"]]
+    for a in tr["atoms"]:
+        a["text"], a["op"], a["threshold"] = HOSTILE, HOSTILE, HOSTILE
+    tr["dfa"]["legend"] = {p: HOSTILE for p in tr["dfa"].get("props", [])}
+    for r in doc["runs"]:
+        r["actions"] = [HOSTILE] * len(r["actions"])
+        r["observations"] = [HOSTILE] * len(r["observations"])
+    doc["summary"]["successes"] = HOSTILE
+    doc["summary"]["model"]["name"] = HOSTILE
+    js, page = tmp_path / "hostile.json", tmp_path / "hostile.html"
+    js.write_text(json.dumps(doc))
+    assert _run(["report", str(js), "-o", str(page)]) == 0
+    text = page.read_text()
+    assert "Content-Security-Policy" in text and "<img src=x" not in text.split("report-data")[0]
+    browser.navigate(page.resolve().as_uri() + "#episode=0&step=1")
+    assert browser.eval("String(window.__pwned)") == "undefined"
+    assert browser.eval("document.querySelectorAll('#props img, #atoms img, #did img, "
+                        "#replay script, #props script').length") == 0
+    # What the file says is there, as text.
+    assert HOSTILE in browser.eval("document.getElementById('props').textContent")
+    assert HOSTILE in browser.eval("document.getElementById('atoms').textContent")
+    assert HOSTILE in browser.eval("document.getElementById('did').textContent")
+    for _ in range(3):
+        browser.eval("document.getElementById('next').click()")
+    assert browser.eval("String(window.__pwned)") == "undefined"

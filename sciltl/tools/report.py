@@ -13,6 +13,8 @@ and the step), so a link shows one moment of one run; the page keeps the fragmen
 """
 from __future__ import annotations
 
+import base64
+import hashlib
 import html
 import json
 import math
@@ -116,8 +118,8 @@ def _rows(pairs: list[tuple[str, str]]) -> str:
 def _summary_rows(s: dict[str, Any]) -> list[tuple[str, str]]:
     lo, hi = s["wilson95"]
     rows = [("runs", _esc(s["runs"])),
-            ("successes", f"{s['successes']} ({100 * s['success_rate']:.1f}%; 95% Wilson "
-                          f"interval {100 * lo:.1f}–{100 * hi:.1f}%)"),
+            ("successes", f"{_esc(s['successes'])} ({100 * s['success_rate']:.1f}%; 95% "
+                          f"Wilson interval {100 * lo:.1f}–{100 * hi:.1f}%)"),
             ("steps of successes", f"{_num(s['steps_success_mean'], '.2f')} mean, "
                                    f"{_num(s['steps_success_std'], '.2f')} standard deviation")]
     rows += [(f"failures: {k}", _esc(v)) for k, v in s["failures"].items()]
@@ -181,7 +183,7 @@ def build_report(doc: dict[str, Any], title: str = "", episodes: int = DEFAULT_E
         title=_esc(name), summary=_rows(head), ci=interval_svg(rate, lo, hi),
         dfa=_drawing(dfa, legend, timeout), hist=histogram_svg(steps),
         legend=_rows([(p, _esc(legend.get(p, ""))) for p in dfa.props]),
-        more=more, data=payload, css=_CSS, js=_JS)
+        more=more, data=payload, css=_CSS, js=_JS, csp=CSP)
 
 
 _CSS = """
@@ -340,18 +342,32 @@ _JS = r"""
     $("dfa-state").dataset.q = String(q);
     $("did").textContent = t === 0 ? "(the initial belief)"
       : r.actions[t - 1] + ", then observed " + r.observations[t - 1];
-    const props = D.props.map((p, i) => {
+    // The run file's strings go in as text, never as markup: a shared run file must not be
+    // able to put elements (or script) into the page.
+    const props = $("props");
+    props.replaceChildren();
+    D.props.forEach((p, i) => {
       const on = (r.letters[t] >> i) & 1;
-      return '<span class="' + (on ? "true" : "false") + '">' + (on ? "" : "!") + p + "</span>";
+      const span = document.createElement("span");
+      span.className = on ? "true" : "false";
+      span.textContent = (on ? "" : "!") + p;
+      if (i) props.append(" ");
+      props.append(span);
     });
-    $("props").innerHTML = props.join(" ") || "(none)";
-    const rows = D.atoms.map((a, i) => {
+    if (!D.props.length) props.textContent = "(none)";
+    const atoms = $("atoms");
+    atoms.replaceChildren();
+    D.atoms.forEach((a, i) => {
       const v = r.atoms[t][i];
-      return "<tr><td>" + a.text.replace(/&/g, "&amp;").replace(/</g, "&lt;") + "</td><td>"
-        + (v === null ? "–" : v.toFixed(4)) + "</td><td>" + a.op.replace(/</g, "&lt;") + " "
-        + a.threshold + "</td></tr>";
+      const tr = document.createElement("tr");
+      for (const cell of [a.text, v === null ? "–" : Number(v).toFixed(4),
+                          a.op + " " + a.threshold]) {
+        const td = document.createElement("td");
+        td.textContent = String(cell);
+        tr.append(td);
+      }
+      atoms.append(tr);
     });
-    $("atoms").innerHTML = rows.join("");
     highlight(q, t > 0 ? r.q[t - 1] : null);
     if (rebuild) charts();
     else {
@@ -392,10 +408,18 @@ _JS = r"""
 })();
 """
 
+# The page runs its one script, named by its hash, and nothing else: no inline handler, no
+# javascript: link, no script that a run file's strings could smuggle into the markup; nothing
+# is fetched (the page is self-contained), styles are inline.
+CSP = ("default-src 'none'; script-src 'sha256-"
+       + base64.b64encode(hashlib.sha256(_JS.encode("utf-8")).digest()).decode("ascii")
+       + "'; style-src 'unsafe-inline'; img-src data:; base-uri 'none'; form-action 'none'")
+
 _PAGE = """<!DOCTYPE html>
 <html lang="en">
 <head>
 <meta charset="utf-8">
+<meta http-equiv="Content-Security-Policy" content="{csp}">
 <meta name="viewport" content="width=device-width, initial-scale=1">
 <title>{title}</title>
 <style>{css}</style>

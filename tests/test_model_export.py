@@ -63,3 +63,22 @@ def test_grammar_ships_in_the_installed_package():
     if "site-packages" not in (sciltl.__file__ or ""):
         pytest.skip("running from a source checkout; the wheel carries sciltl/grammar/sciltl.lark")
     assert resources.files("sciltl").joinpath("grammar/sciltl.lark").is_file()
+
+
+def _pinned_cases():
+    from tests import pins
+
+    return pins.cases()
+
+
+@pytest.mark.parametrize("name", sorted(_pinned_cases()))
+def test_every_model_that_loads_reads_back_from_its_yaml(name):
+    # The YAML writer's output reads back as the same model, bit for bit (the digest of
+    # tests/pins.py: states, variables, names, T, O, the start): composite observation names
+    # (`obs_sensor=ogood,robot=s00`, POMDPX and PRISM) and actions of a family (`ping[0]`) are
+    # quoted, where plain they read back split.
+    from tests import pins
+    from sciltl.formats.yaml_model import dump_yaml, parse_yaml
+
+    m = _pinned_cases()[name]().program.model
+    assert pins._model_digest(parse_yaml(dump_yaml(m), name)) == pins._model_digest(m)

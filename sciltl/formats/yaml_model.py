@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import difflib
 import io
+import json
 import re
 import warnings
 from collections.abc import Callable
@@ -874,6 +875,11 @@ def _flow(x: Any) -> str:
         return "[" + ", ".join(_flow(v) for v in x) + "]"
     if isinstance(x, str) and _PLAIN.match(x) and x.lower() not in _YAML11_WORDS:
         return x     # what the dumper writes, without its cost (65,536 names take seconds)
+    if isinstance(x, str) and any(c in x for c in ",[]{}"):
+        # The writer puts names in flow collections, where these split a plain scalar: a
+        # composite observation (`sensor=good,cell=s00`) or an action of a family (`ping[0]`)
+        # would read back as two names or a list. JSON's string is YAML's double-quoted one.
+        return json.dumps(x, ensure_ascii=False)
     s = _dump_flow(x, _Dumper)
     if isinstance(x, str) and yaml.safe_load(s) != x:
         s = _dump_flow(x, yaml.SafeDumper)

@@ -120,6 +120,26 @@ def test_run_reads_observations_and_rejects_unknown_ones(monkeypatch, capsys):
     assert "unknown observation `meow`" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("line", ["\u00b2", "\u0663", "9" * 5000, "1" + "0" * 30, "-1",
+                                  "x" * 70000])
+def test_run_refuses_what_is_no_observation_cleanly(line, monkeypatch, capsys):
+    # '²' and '٣' are digits to str.isdigit but not indices; 5,000 digits are past any index;
+    # a 70,000-character line is no name: each is the input's error (exit 1), no traceback.
+    import io
+    monkeypatch.setattr("sys.stdin", io.StringIO(line + "\n"))
+    assert main(["run", str(EXAMPLES / "tiger.sciltl"), "--sims", "20"]) == 1
+    err = capsys.readouterr().err
+    assert "<stdin>:1:" in err and "Traceback" not in err and len(err) < 2000, err[:300]
+
+
+def test_run_input_that_is_not_text_is_an_input_error(monkeypatch, capsys):
+    import io
+    raw = io.TextIOWrapper(io.BytesIO(b"\xff\xfe\x00bad\n"), encoding="utf-8", errors="strict")
+    monkeypatch.setattr("sys.stdin", raw)
+    assert main(["run", str(EXAMPLES / "tiger.sciltl"), "--sims", "20"]) == 1
+    assert "<stdin>:1: the input is not text in its encoding (utf-8" in capsys.readouterr().err
+
+
 # One action, and the spec's trap right after it: ``one`` becomes true before ``zero & X zero``.
 # (Not ``zero & one``: no belief makes both true, so that spec is violated at step 0.)
 DOOMED = """pomdp m { var x : 0..1 = 0; action go { x' = 1; } observations o;

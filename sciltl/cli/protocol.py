@@ -32,6 +32,12 @@ from sciltl.runtime.product import ACCEPTED, STUCK, TIMEOUT, VIOLATED
 SCHEMA = "sciltl/run/1"
 EXIT_CODES = {ACCEPTED: 0, VIOLATED: 3, TIMEOUT: 4, STUCK: 6}
 EXIT_INPUT_ENDED = 5
+MAX_LINE = 1 << 16          # characters of one input line (an observation's name or index)
+MAX_LISTED = 20             # observation names an error lists
+
+
+def _short(text: str, n: int = 80) -> str:
+    return text if len(text) <= n else text[:n] + f"... ({len(text):,} characters)"
 
 
 class Protocol:
@@ -56,21 +62,37 @@ class Protocol:
 
     def read(self) -> int | None:
         """The next observation's index; None when the input has ended."""
-        raw = self.inp.readline()
-        self.line_no += 1
+        raw = self._line()
         while raw and not raw.strip():
-            raw = self.inp.readline()
-            self.line_no += 1
+            raw = self._line()
         if not raw:
             return None
         text = raw.strip()
         if text in self.m.observations:
             return self.m.observations.index(text)
-        if text.isdigit() and int(text) < self.m.n_obs:
+        # An index is ASCII digits only ('²' and '٣' are digits to str.isdigit, not to int),
+        # no longer than the largest index: 5,000 of them cannot be one.
+        if (text.isascii() and text.isdigit() and len(text) <= len(str(self.m.n_obs))
+                and int(text) < self.m.n_obs):
             return int(text)
-        raise SciltlError(f"<stdin>:{self.line_no}: unknown observation `{text}` (the model "
-                          f"has: {', '.join(self.m.observations)}; or their indices "
-                          f"0..{self.m.n_obs - 1})")
+        names = self.m.observations
+        shown = ", ".join(names[:MAX_LISTED]) + (f", ... ({len(names)} in all)"
+                                                 if len(names) > MAX_LISTED else "")
+        raise SciltlError(f"<stdin>:{self.line_no}: unknown observation `{_short(text)}` (the "
+                          f"model has: {shown}; or their indices 0..{self.m.n_obs - 1})")
+
+    def _line(self) -> str:
+        """One line of input, at most MAX_LINE characters, as text."""
+        self.line_no += 1
+        try:
+            raw = self.inp.readline(MAX_LINE + 1)
+        except UnicodeDecodeError as e:
+            raise SciltlError(f"<stdin>:{self.line_no}: the input is not text in its encoding "
+                              f"({e.encoding}: {e.reason})") from None
+        if len(raw) > MAX_LINE and not raw.endswith("\n"):
+            raise SciltlError(f"<stdin>:{self.line_no}: a line longer than {MAX_LINE:,} "
+                              f"characters: an observation is a name or an index")
+        return raw
 
     def observed(self, step: int, a: int, o: int, belief: SparseBelief, q: int, status: str
                  ) -> None:

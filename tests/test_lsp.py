@@ -298,3 +298,57 @@ def test_completion(client):
         "textDocument": {"uri": uri}, "position": {"line": line, "character": len(typed)}})
     labels = {i["label"]: i["detail"] for i in res["items"]}
     assert labels == {"safe": "predicate"}
+
+
+@pytest.mark.parametrize("bad", [
+    b"Content-Length: " + b"9" * 5000 + b"\r\n\r\n{}",          # int() refuses 5,000 digits
+    b"Content-Length: 1000000000000\r\n\r\n{}",                  # a terabyte
+    b"Content-Length: 99999999999999999999999\r\n\r\n{}",        # past 2**63
+    b"Content-Length: \xd9\xa3\r\n\r\n{}",                       # Arabic-Indic 3
+    b"Content-Length: -5\r\n\r\n{}",
+    b"X-Junk: " + b"a" * 100000 + b"\r\n\r\n{}",                 # a huge header, no length
+    b"garbage without any header\r\n\r\n",
+])
+def test_the_server_survives_bad_framing_and_answers_what_follows(bad):
+    # The command as an editor runs it: a malformed frame is dropped (a line on stderr), the
+    # server lives on, and the well-formed requests after it get their one answer each.
+    import subprocess
+
+    def frame(msg: dict) -> bytes:
+        data = json.dumps({"jsonrpc": "2.0", **msg}).encode()
+        return b"Content-Length: %d\r\n\r\n" % len(data) + data
+
+    stdin = (bad + frame({"id": 1, "method": "initialize",
+                          "params": {"processId": None, "rootUri": None, "capabilities": {}}})
+             + frame({"method": "initialized", "params": {}})
+             + frame({"id": 2, "method": "shutdown"}) + frame({"method": "exit"}))
+    r = subprocess.run([sys.executable, "-m", "sciltl.cli", "lsp"], input=stdin,
+                       capture_output=True, timeout=60, cwd=ROOT)
+    assert r.returncode == 0, r.stderr.decode()[-2000:]
+    assert b"dropped a malformed message" in r.stderr and b"Traceback" not in r.stderr
+    ids = []
+    out = r.stdout
+    while out:
+        head, _, rest = out.partition(b"\r\n\r\n")
+        n = int(dict(line.split(b":", 1) for line in head.split(b"\r\n"))[b"Content-Length"])
+        ids.append(json.loads(rest[:n]).get("id"))
+        out = rest[n:]
+    assert ids == [1, 2]
+
+
+def test_framing_passes_well_formed_messages_unchanged():
+    import io
+
+    from sciltl.tools.lsp_framing import MAX_MESSAGE, FramedInput
+
+    body = json.dumps({"jsonrpc": "2.0", "id": 7, "method": "x"}).encode()
+    raw = (b"Content-Type: application/vscode-jsonrpc; charset=utf-8\r\n"
+           b"Content-Length: %d\r\n\r\n" % len(body) + body
+           + b"Content-Length: %d\r\n\r\n" % (MAX_MESSAGE + 1) + b"{}"
+           + b"Content-Length: %d\r\n\r\n" % len(body) + body)
+    f = FramedInput(io.BytesIO(raw), log=io.BytesIO())
+    for _ in range(2):        # the first message, then the third (the second is dropped)
+        assert f.readline() == b"Content-Length: %d\r\n" % len(body)
+        assert f.readline() == b"\r\n"
+        assert f.read(len(body)) == body
+    assert f.readline() == b"" and f.dropped == 1

@@ -12,6 +12,7 @@ ending in ``.sciltl`` (``editors/README.md`` shows how for several editors).
 """
 from __future__ import annotations
 
+import sys
 from typing import BinaryIO, Optional
 
 from lsprotocol import types as lsp
@@ -22,6 +23,7 @@ from pygls.workspace import TextDocument
 from sciltl._version import __version__
 from sciltl.errors import Diagnostic, Span
 from sciltl.tools.analysis import MODEL_PARTS, Analysis, Symbol, analyze
+from sciltl.tools.lsp_framing import FramedInput
 
 
 class SciltlServer(LanguageServer):
@@ -34,6 +36,13 @@ class SciltlServer(LanguageServer):
         # The names of each document's last text that parsed: while a line is being typed
         # the text rarely parses, and completion still offers what the file declares.
         self.names: dict[str, dict[str, Symbol]] = {}
+
+    def start_io(self, stdin: Optional[BinaryIO] = None,
+                 stdout: Optional[BinaryIO] = None) -> None:
+        """Serve over the streams, the input checked frame by frame (``lsp_framing``): a
+        malformed header is dropped, never the server."""
+        raw = stdin if stdin is not None else sys.stdin.buffer
+        super().start_io(FramedInput(raw), stdout)  # type: ignore[arg-type]
 
     def refresh(self, uri: str) -> Analysis:
         """Check the document's current text and publish its diagnostics."""

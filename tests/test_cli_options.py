@@ -205,3 +205,34 @@ def test_plot_draws_the_spec_atoms_for_any_model(tmp_path):
     vals, qs = atom_traces(r, c.program.model, compile_labeling(lab, 4), c.dfa)
     assert vals.shape == (2, 4) and qs.tolist()[0] == 0
     assert vals[1].tolist()[1] == pytest.approx(0.85)      # b[tiger_left] after hear_left
+
+
+@pytest.mark.parametrize("argv", [
+    ["synth", "examples/tiger.sciltl", "--sims", "\u0663"],          # Arabic-Indic 3
+    ["synth", "examples/tiger.sciltl", "--runs", "1", "--horizon", "\uff12"],   # fullwidth 2
+    ["synth", "examples/tiger.sciltl", "--c", "\uff11.\uff15"],
+    ["solve", "examples/tiger.sciltl", "--horizon", "\u0663"],
+    ["check", "examples/drone.sciltl", "--set", "N=\u0663"],
+])
+def test_numbers_in_options_are_ascii(argv, capsys):
+    # int() and float() read every script's digits; an option, like the language, does not
+    # (docs/reliability.md): a usage or input error naming the option, never a run with 3.
+
+    argv = [str(EXAMPLES / a[len("examples/"):]) if a.startswith("examples/") else a
+            for a in argv]
+    try:
+        rc = main(argv)
+    except SystemExit as e:         # argparse's usage error
+        rc = e.code
+    assert rc in (1, 2)
+    err = capsys.readouterr().err
+    assert "ASCII" in err or "unexpected character" in err, err
+
+
+def test_numbers_in_a_spec_are_ascii(tmp_path, capsys):
+    f = tmp_path / "a.sciltl"
+    f.write_text("pomdp m { var x : 0..\u0663 = 0; action go { } observations o; "
+                 "observe { otherwise => o; } }\npred p := P(x == 0) > 0.5;\nspec s := F p;\n",
+                 encoding="utf-8")
+    assert main(["check", str(f)]) == 1
+    assert "1:22: error: unexpected character '\u0663'" in capsys.readouterr().err

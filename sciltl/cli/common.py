@@ -61,6 +61,11 @@ def add_subcommand(sub: argparse._SubParsersAction, name: str, **kw: object
 # ---- option value types: argparse turns their ValueError into a usage error (exit 2) ----------
 
 def _number(text: str, kind: type) -> float:
+    # int() and float() read any script's digits ('٣', '３'); an option takes ASCII ones, as
+    # the language does.
+    if not text.isascii():
+        raise argparse.ArgumentTypeError(f"not {'an integer' if kind is int else 'a number'}: "
+                                         f"{text!r} (ASCII digits only)")
     try:
         v = kind(text)
     except (ValueError, OverflowError):

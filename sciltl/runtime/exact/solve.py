@@ -576,9 +576,12 @@ def parse_horizon(text: str) -> int | None:
     if t in ("inf", "infinite", "infinity"):
         return None
     try:
+        if not t.isascii():     # int() would read '٣' and '３' as 3
+            raise ValueError(t)
         d = int(t)
     except ValueError:
-        raise SciltlError(f"--horizon must be a number of steps or `inf` (got {text!r})") from None
+        raise SciltlError(f"--horizon must be a number of steps (ASCII digits) or `inf` "
+                          f"(got {text!r})") from None
     if d < 0:
         raise SciltlError(f"--horizon must be at least 0 (got {d})")
     return d

@@ -508,3 +508,27 @@ def test_doc_example_loads():
     blocks = re.findall(r"```yaml\n(.*?)```", text, re.S)
     m = parse_yaml(blocks[0], "doc.yaml")
     assert m.name == "corridor" and m.n_states == 6 and not m.available[1, 1]
+
+
+def test_a_yaml_key_given_twice_is_an_error_at_its_place(tmp_path):
+    # YAML loaders keep the last of two equal keys silently; a model file whose second
+    # `name:` (or `transitions:`) replaced the first would not be the model it shows.
+    from sciltl.formats import load_model
+
+    f = tmp_path / "dup.yaml"
+    f.write_text("name: m\nstates: [a]\nactions: [go]\nobservations: [o]\n"
+                 "initial:\n  - [a, 1.0]\ntransitions:\n  go:\n    - [a, a, 1.0]\n"
+                 "  go:\n    - [a, a, 1.0]\nobservation:\n  - ['*', a, o, 1.0]\n")
+    with pytest.raises(SciltlError) as e:
+        load_model(f)
+    d = e.value.diagnostics[0]
+    assert "the key 'go' is given twice in one mapping (first at line 8)" in d.message
+    assert d.span is not None and d.span.line == 10
+    # A key merged in with `<<` may still be overridden, as YAML means it.
+    g = tmp_path / "merge.yaml"
+    g.write_text("name: m\nstates: [a]\nactions: [go]\nobservations: [o]\n"
+                 "initial:\n  - [a, 1.0]\nbase: &b {go: [[a, a, 0.5]]}\n"
+                 "transitions:\n  <<: *b\n  go:\n    - [a, a, 1.0]\n"
+                 "observation:\n  - ['*', a, o, 1.0]\n")
+    with pytest.raises(SciltlError, match="unknown key 'base'"):
+        load_model(g)      # the merge itself is read; only the unknown key is refused

@@ -46,6 +46,26 @@ _RESOLVERS = [
 class _Loader(_BaseLoader):  # type: ignore[misc, valid-type]
     yaml_implicit_resolvers: dict = {}
 
+    def construct_mapping(self, node: Any, deep: bool = False) -> Any:
+        # A key written twice in one mapping is refused: YAML's loaders keep the last one
+        # silently, and a model whose second `transitions:` replaced the first is not the one
+        # the file shows. (Keys merged in with `<<` may be overridden, as YAML means them.)
+        seen: dict[Any, Any] = {}
+        for key_node, _ in node.value:
+            if key_node.tag == "tag:yaml.org,2002:merge":
+                continue
+            key = self.construct_object(key_node, deep=True)
+            try:
+                first = seen.get(key)
+            except TypeError:           # an unhashable key: the base class says so
+                continue
+            if first is not None:
+                raise yaml.constructor.ConstructorError(
+                    None, None, f"the key {key!r} is given twice in one mapping (first at line "
+                    f"{first.line + 1})", key_node.start_mark)
+            seen[key] = key_node.start_mark
+        return super().construct_mapping(node, deep)
+
 
 class _Dumper(_BaseDumper):  # type: ignore[misc, valid-type]
     yaml_implicit_resolvers: dict = {}

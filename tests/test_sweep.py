@@ -169,3 +169,21 @@ def test_a_sweep_point_has_synths_settings(tmp_path):
     # the two points differ: the sweep did not run the same search twice
     assert [r["steps_success_mean"] for r in doc["rows"]] != [None, None]
     assert doc["rows"][0]["steps_success_mean"] != doc["rows"][1]["steps_success_mean"]
+
+
+@pytest.mark.parametrize("out", ["a_file", "a_file/below"])
+def test_an_out_that_cannot_hold_the_tables_is_refused_before_any_point(tmp_path, capsys, out):
+    # Checked after every point had run, an `out:` that is a file lost all the results; now
+    # it is a usage error before the first point (no point's progress line is printed).
+    (tmp_path / "a_file").write_text("x")
+    f = _write(tmp_path, GRID + f"    out: {tmp_path / out}\n")
+    assert main(["sweep", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "out:" in err and "[1/" not in err
+
+
+def test_a_bad_scheduler_in_the_sweep_file_is_refused_before_any_point(tmp_path, capsys):
+    f = _write(tmp_path, GRID + "    scheduler: nowhere\n")
+    assert main(["sweep", str(f)]) in (1, 2)
+    err = capsys.readouterr().err
+    assert "scheduler" in err and "[1/" not in err

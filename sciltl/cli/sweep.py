@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import argparse
+import os
 import signal
 import sys
 from pathlib import Path
@@ -10,6 +11,19 @@ from sciltl.cli.common import (Terminated, add_subcommand, int_range, on_sigterm
                                scheduler_address, usage)
 from sciltl.experiments.distributed import parse_scheduler
 from sciltl.experiments.sweep import SweepResult, load_plan, plot_sweep, run_sweep, write_tables
+
+
+def _check_out_dir(out: Path, what: str) -> None:
+    """A usage error, before the first point runs, unless the tables can be written to
+    ``out``: a folder, or one that can be made in a writable folder (after every point had
+    run, an unwritable ``out`` lost all the results)."""
+    if out.exists() and not out.is_dir():
+        raise usage(f"{what} {out}: is a file, not a folder")
+    here = out
+    while not here.exists():
+        here = here.parent
+    if not here.is_dir() or not os.access(here, os.W_OK | os.X_OK):
+        raise usage(f"{what} {out}: {here} is not a writable folder")
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
@@ -23,7 +37,13 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         plan.runs = args.runs
     if args.scheduler is not None:
         parse_scheduler(args.scheduler)
+    elif plan.scheduler is not None:
+        try:        # as --scheduler is checked, before the first point
+            scheduler_address(plan.scheduler)
+        except argparse.ArgumentTypeError as e:
+            raise usage(f"{plan.path}: scheduler: {e}") from None
     out = Path(args.out) if args.out else plan.out
+    _check_out_dir(out, "--out" if args.out else f"{plan.path}: out:")
     total = len(plan.points())
     if not args.quiet:
         print(f"{plan.path}: {total} points x {plan.runs} runs of {plan.file.name} "

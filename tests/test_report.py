@@ -115,7 +115,7 @@ def test_report_errors(tmp_path, runs, capsys, monkeypatch) -> None:
     bad = tmp_path / "bad.json"
     bad.write_text('{"schema": "sciltl/synth/1",\n "summary": }')
     assert main(["report", str(bad), "-o", str(tmp_path / "x.html")]) == 1
-    assert f"{bad}:2:13: error: not JSON" in capsys.readouterr().err
+    assert f"{bad}:2:13: not JSON" in capsys.readouterr().err
     doc = json.loads(runs["tiger"].read_text())
     del doc["trace"]
     bad.write_text(json.dumps(doc))
@@ -319,3 +319,42 @@ def test_a_hostile_run_file_shows_as_text_and_runs_nothing(browser, runs, tmp_pa
     for _ in range(3):
         browser.eval("document.getElementById('next').click()")
     assert browser.eval("String(window.__pwned)") == "undefined"
+
+
+def _hostile_docs(doc: dict) -> dict:
+    """Run documents a hostile or broken writer could hand to `sciltlc report`, by name."""
+    import copy
+
+    def edit(f):
+        d = copy.deepcopy(doc)
+        f(d)
+        return json.dumps(d)
+    out = {
+        "deep nesting": '{"schema": "sciltl/synth/1", "x": ' + "[" * 100000 + "]" * 100000 + "}",
+        "5,000-digit integer": json.dumps(doc).replace('"steps": ', '"steps": ' + "9" * 5000, 1),
+        "NaN in a trace": json.dumps(doc).replace('"atoms": [[', '"atoms": [[NaN, ', 1),
+        "Infinity in pruned letters": edit(lambda d: d["trace"]["dfa"].update(
+            pruned_letters=["INF"])).replace('"INF"', "Infinity"),
+    }
+    out["integers past int32 in the DFA"] = edit(
+        lambda d: d["trace"]["dfa"]["delta"][0].__setitem__(0, 2 ** 40))
+    out["a list for failures"] = edit(lambda d: d["summary"].__setitem__("failures", [1, 2]))
+    out["a string for the model"] = edit(lambda d: d["summary"].__setitem__("model", "m"))
+    out["a string for the interval"] = edit(
+        lambda d: d["summary"].__setitem__("wilson95", ["a", "b"]))
+    out["a huge step count"] = edit(lambda d: [r.__setitem__("steps", 10 ** 15)
+                                               for r in d["runs"]])
+    return out
+
+
+def test_a_malformed_run_file_is_a_clean_error(runs, tmp_path, capsys) -> None:
+    # Each ends in one line `RUN.json...: error ...` and exit 1: no traceback (issue 29 lists
+    # these as crashes of `sciltlc report`).
+    doc = json.loads(runs["tiger"].read_text())
+    for name, text in _hostile_docs(doc).items():
+        f = tmp_path / "bad.json"
+        f.write_text(text)
+        rc = _run(["report", str(f), "-o", str(tmp_path / "bad.html")])
+        err = capsys.readouterr().err
+        assert rc == 1, (name, err[-500:])
+        assert "Traceback" not in err and str(f) in err, (name, err[-500:])

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from typing import Any
 from pathlib import Path
 
 from sciltl.cli.common import add_subcommand, check_output, int_range, positive_float
@@ -17,6 +18,32 @@ from sciltl.tools.report import DEFAULT_EPISODES, MAX_EPISODES, build_report
 
 # The largest run document read: a --trace at its limit (10^7 numbers) is about 200 MB.
 MAX_INPUT_BYTES = 512 * 2**20
+
+
+MAX_INT_DIGITS = 18     # an integer of a run document with more digits is no count or index
+
+
+def _strict_json(text: str, file: str) -> Any:
+    """The document, as JSON strictly read: no NaN or Infinity (JSON has neither; Python's
+    reader takes them), no integer past 18 digits (5,000 digits made int() raise), and a
+    nesting too deep for the reader is an error, not a RecursionError."""
+    def constant(name: str) -> Any:
+        raise ValueError(f"{name} is not a JSON number")
+
+    def integer(s: str) -> int:
+        if len(s.lstrip("-")) > MAX_INT_DIGITS:
+            raise ValueError(f"an integer of {len(s.lstrip('-')):,} digits: more than any "
+                             f"count or index of a run ({MAX_INT_DIGITS} at most)")
+        return int(s)
+    try:
+        return json.loads(text, parse_constant=constant, parse_int=integer)
+    except json.JSONDecodeError as e:
+        raise SciltlError(f"{file}:{e.lineno}:{e.colno}: not JSON ({e.msg})") from None
+    except RecursionError:
+        raise SciltlError(f"{file}: nested deeper than a run document is (and than "
+                          f"the JSON reader can follow)") from None
+    except ValueError as e:
+        raise SciltlError(f"{file}: not a run document: {e}") from None
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -33,10 +60,7 @@ def cmd_report(args: argparse.Namespace) -> int:
         raise SciltlError(f"{args.file}: cannot read: {e.strerror or e}") from None
     except UnicodeDecodeError:
         raise SciltlError(f"{args.file}: not UTF-8 text") from None
-    try:
-        doc = json.loads(text)
-    except json.JSONDecodeError as e:
-        raise SciltlError(f"{args.file}:{e.lineno}:{e.colno}: error: not JSON ({e.msg})") from None
+    doc = _strict_json(text, args.file)
     try:
         page = build_report(doc, episodes=args.episodes, timeout=args.timeout)
     except SciltlError as e:

@@ -27,6 +27,7 @@ from sciltl.errors import SciltlError
 SCHEMA = "sciltl/synth/1"
 DEFAULT_EPISODES = 200      # runs embedded for the replay (all of them count in the summary)
 MAX_EPISODES = 10_000
+MAX_STEPS = 10 ** 9         # a run's step count past this is no run's (the histogram's bins)
 
 
 def _esc(x: object) -> str:
@@ -171,18 +172,26 @@ def build_report(doc: dict[str, Any], title: str = "", episodes: int = DEFAULT_E
         steps = [int(r["steps"]) for r in doc["runs"] if r["outcome"] == "accepted"]
         head = _summary_rows(s)
         rate, (lo, hi) = float(s["success_rate"]), s["wilson95"]
-    except (KeyError, TypeError, IndexError, ValueError) as e:
+        # Every value the page is made of is read here, so a malformed one (a string for a
+        # number, a list for a mapping, a number past float's range) is this error too.
+        lo, hi = float(lo), float(hi)
+        if not all(math.isfinite(v) for v in (rate, lo, hi)):
+            raise ValueError("the success rate and its interval must be finite numbers")
+        if steps and max(steps) - min(steps) > MAX_STEPS:
+            raise ValueError(f"steps of successful runs span more than {MAX_STEPS:,}")
+        name = title or f"{s['file']}: spec {tr['spec']} on model {s['model']['name']}"
+        shown = len(data["runs"])
+        more = (f" (the first {shown} of {len(doc['runs'])} runs; <code>--episodes</code> "
+                f"embeds more)" if shown < len(doc["runs"]) else "")
+        payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
+        hist = histogram_svg(steps)
+        legend_rows = _rows([(p, _esc(legend.get(p, ""))) for p in dfa.props])
+    except (KeyError, TypeError, IndexError, ValueError, OverflowError, AttributeError) as e:
         raise SciltlError(f"not a complete `sciltlc synth --json --trace` document ({e!r} "
                           f"missing or malformed; docs/json.md)") from None
-    name = title or f"{s['file']}: spec {tr['spec']} on model {s['model']['name']}"
-    shown = len(data["runs"])
-    more = (f" (the first {shown} of {len(doc['runs'])} runs; <code>--episodes</code> "
-            f"embeds more)" if shown < len(doc["runs"]) else "")
-    payload = json.dumps(data, separators=(",", ":"), allow_nan=False).replace("</", "<\\/")
     return _PAGE.format(
         title=_esc(name), summary=_rows(head), ci=interval_svg(rate, lo, hi),
-        dfa=_drawing(dfa, legend, timeout), hist=histogram_svg(steps),
-        legend=_rows([(p, _esc(legend.get(p, ""))) for p in dfa.props]),
+        dfa=_drawing(dfa, legend, timeout), hist=hist, legend=legend_rows,
         more=more, data=payload, css=_CSS, js=_JS, csp=CSP)
 
 

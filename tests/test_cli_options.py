@@ -236,3 +236,22 @@ def test_numbers_in_a_spec_are_ascii(tmp_path, capsys):
                  encoding="utf-8")
     assert main(["check", str(f)]) == 1
     assert "1:22: error: unexpected character '\u0663'" in capsys.readouterr().err
+
+
+def test_sims_has_one_limit(capsys):
+    # A decision's tree holds the root and one node per simulation, MAX_TREE_NODES in all:
+    # --sims past MAX_SIMS is a usage error before anything is compiled (it used to pass the
+    # option's own limit, one higher, and fail after compiling), and check_limits agrees.
+    from sciltl.runtime.limits import MAX_SIMS, MAX_TREE_NODES, MCTSSettings, check_limits
+
+    assert MAX_SIMS + 1 == MAX_TREE_NODES
+    p = build_parser()
+    assert p.parse_args(["synth", TIGER, "--sims", str(MAX_SIMS)]).sims == MAX_SIMS
+    with pytest.raises(SystemExit) as e:
+        p.parse_args(["synth", TIGER, "--sims", str(MAX_SIMS + 1)])
+    assert e.value.code == 2
+    from sciltl.compiler.frontend import compile_file
+    m = compile_file(TIGER).program.model
+    check_limits(m, MCTSSettings(sims=MAX_SIMS))
+    with pytest.raises(Exception, match="tree is limited"):
+        check_limits(m, MCTSSettings(sims=MAX_SIMS + 1))

@@ -90,11 +90,11 @@ def test_sweep_on_a_local_cluster_equals_one_process(tmp_path):
 @pytest.mark.parametrize("body, message", [
     ("file: DRONE\naxes: {sims: []}\n", "axis `sims`: expected a non-empty list"),
     ("file: DRONE\naxes: {N: [4, 5]}\n", "a constant is written set.N"),
-    ("file: DRONE\naxes: {sims: [10, -1]}\n", "`axis sims`: expected an integer of at least 1"),
+    ("file: DRONE\naxes: {sims: [10, -1]}\n", "`axis sims`: expected an integer in 1..16,777,215"),
     ("file: DRONE\naxes: {rollout: [fast]}\n", "expected one of uniform, greedy"),
     ("file: DRONE\naxes: {sims: [10, 10]}\n", "listed twice"),
     ("file: nowhere.sciltl\naxes: {sims: [10]}\n", "no such file"),
-    ("file: DRONE\nruns: 0\naxes: {sims: [10]}\n", "`runs:` must be an integer of at least 1"),
+    ("file: DRONE\nruns: 0\naxes: {sims: [10]}\n", "`runs:` must be an integer in 1..1,000,000,000"),
     ("file: DRONE\naxis: {sims: [10]}\n", "unknown key `axis`"),
     ("file: DRONE\naxes: {sims: [10]\n", "not valid YAML"),
     ("- just a list\n", "a sweep file is a mapping"),
@@ -187,3 +187,14 @@ def test_a_bad_scheduler_in_the_sweep_file_is_refused_before_any_point(tmp_path,
     assert main(["sweep", str(f)]) in (1, 2)
     err = capsys.readouterr().err
     assert "scheduler" in err and "[1/" not in err
+
+
+@pytest.mark.parametrize("key,value", [("depth", "1e20"), ("depth", "100000000000000000000"),
+                                       ("sims", "16777216"), ("horizon", "10000000000")])
+def test_a_sweep_holds_its_settings_to_the_command_lines_limits(tmp_path, key, value):
+    # The command line caps --depth at MAX_DEPTH (and --sims, --horizon likewise); a sweep
+    # point took depth: 1e20. Both now read the limits of sciltl.runtime.limits.
+    f = _write(tmp_path, GRID.replace("fixed: {depth: 8, horizon: 20}",
+                                      f"fixed: {{{key}: {value}}}"))
+    with pytest.raises(SciltlError, match=f"`{key}`|{key}"):
+        load_plan(f)

@@ -17,7 +17,8 @@ from typing import Callable, Sequence
 from sciltl.compiler.frontend import CompiledSpec, compile_file
 from sciltl.core.labels import Labeling
 from sciltl.formats.prism import parse_consts
-from sciltl.runtime.limits import INIT_NAMES, MAX_THREADS, ROLLOUT_NAMES, MCTSSettings
+from sciltl.runtime.limits import (INIT_NAMES, MAX_DEPTH, MAX_SEED, MAX_SIMS, MAX_STEPS,
+                                   MAX_THREADS, ROLLOUT_NAMES, MCTSSettings)
 
 
 class UsageError(Exception):
@@ -101,9 +102,6 @@ def float_range(lo: float, hi: float = math.inf, lo_open: bool = False
     return parse
 
 
-MAX_SEED = 2**63 - 1
-MAX_DEPTH = 1_000_000        # search depth: far past any horizon a decision can search
-MAX_STEPS = 10**9            # horizons and run counts
 positive_int = int_range(1, MAX_STEPS)
 seed_int = int_range(0, MAX_SEED)
 depth_int = int_range(1, MAX_DEPTH)
@@ -209,7 +207,7 @@ def usage(msg: str) -> UsageError:
 
 def add_planner(p: argparse.ArgumentParser) -> None:
     """The search options of ``synth`` and ``run`` (and the compile options)."""
-    p.add_argument("--sims", type=int_range(1, 1 << 24), default=2000,
+    p.add_argument("--sims", type=int_range(1, MAX_SIMS), default=2000,
                    help="MCTS simulations per decision")
     p.add_argument("--time-budget", type=positive_float, default=None, metavar="SECONDS",
                    help="search for this long per decision instead of --sims "

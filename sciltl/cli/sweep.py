@@ -11,6 +11,7 @@ from sciltl.cli.common import (Terminated, add_subcommand, int_range, on_sigterm
                                scheduler_address, usage)
 from sciltl.experiments.distributed import parse_scheduler
 from sciltl.experiments.sweep import SweepResult, load_plan, plot_sweep, run_sweep, write_tables
+from sciltl.runtime.limits import MAX_JOBS
 
 
 def _check_out_dir(out: Path, what: str) -> None:
@@ -91,7 +92,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    "sweep.png (default: the file's `out:`, else NAME-out beside it)")
     p.add_argument("--runs", type=positive_int, default=None,
                    help="episodes per point (overrides)")
-    p.add_argument("--jobs", type=int_range(1, 1024), default=None,
+    p.add_argument("--jobs", type=int_range(1, MAX_JOBS), default=None,
                    help="worker processes (overrides)")
     p.add_argument("--scheduler", metavar="ADDRESS", type=scheduler_address,
                    help="a Dask cluster, or local:N (overrides)")

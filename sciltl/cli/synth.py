@@ -25,6 +25,7 @@ from sciltl.experiments.trace import MAX_TRACE_VALUES, trace_header, trace_run, 
 from sciltl.formats.prism import parse_consts
 from sciltl.runtime.controller import decision_flags, search_warnings
 from sciltl.runtime.labeling_eval import compile_labeling
+from sciltl.runtime.limits import MAX_JOBS
 from sciltl.runtime.product import ACCEPTED
 
 SCHEMA = "sciltl/synth/1"
@@ -215,7 +216,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--runs", type=positive_int, default=100, help="independent episodes")
     p.add_argument("--horizon", type=positive_int, default=100,
                    help="the most steps per episode")
-    p.add_argument("--jobs", type=int_range(1, 1024), default=1,
+    p.add_argument("--jobs", type=int_range(1, MAX_JOBS), default=1,
                    help="worker processes (same results)")
     p.add_argument("--scheduler", metavar="ADDRESS", type=scheduler_address,
                    help="run the episodes on a Dask cluster: a scheduler address "

@@ -38,16 +38,17 @@ from sciltl.experiments.executors import ExperimentResult, iter_episodes
 from sciltl.experiments.figures import new_figure, save_figure
 from sciltl.experiments.store import write_json_atomic
 from sciltl.runtime.labeling_eval import compile_labeling
-from sciltl.runtime.limits import INIT_NAMES, ROLLOUT_NAMES, MCTSSettings, check_limits
+from sciltl.runtime.limits import (INIT_NAMES, MAX_DEPTH, MAX_JOBS, MAX_SEED, MAX_SIMS,
+                                   MAX_STEPS, ROLLOUT_NAMES, MCTSSettings, check_limits)
 
 # The synth options a sweep may set or vary, with their type checks.
 _BACKENDS = ("auto", "mona", "native")
 
 
-def _int(lo: int) -> Callable[[Any], int]:
+def _int(lo: int, hi: int) -> Callable[[Any], int]:
     def conv(v: Any) -> int:
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise ValueError(f"an integer of at least {lo}")
+        if isinstance(v, bool) or not isinstance(v, int) or not lo <= v <= hi:
+            raise ValueError(f"an integer in {lo:,}..{hi:,}")
         return v
     return conv
 
@@ -95,13 +96,14 @@ def _bool(v: Any) -> bool:
 # (Algorithm 1's where the point's rollout is uniform and its init none).
 _D = MCTSSettings()
 OPTIONS: dict[str, tuple[Callable[[Any], Any], Any]] = {
-    "sims": (_int(1), _D.sims), "depth": (_int(1), _D.depth),
+    "sims": (_int(1, MAX_SIMS), _D.sims), "depth": (_int(1, MAX_DEPTH), _D.depth),
     "c": (_in_range(0.0, math.inf), _D.c),
     "rollout": (_choice(ROLLOUT_NAMES), _D.rollout), "init": (_choice(INIT_NAMES), _D.init),
     "reuse": (_bool, None), "horizon_depth": (_bool, None),
     "backup_lambda": (_in_range(0.0, 1.0), None),
-    "horizon": (_int(1), 100), "time_budget": (_pos_float_or_none, None),
-    "eps": (_float, 1e-9), "backend": (_choice(_BACKENDS), "auto"), "seed": (_int(0), 0),
+    "horizon": (_int(1, MAX_STEPS), 100), "time_budget": (_pos_float_or_none, None),
+    "eps": (_float, 1e-9), "backend": (_choice(_BACKENDS), "auto"),
+    "seed": (_int(0, MAX_SEED), 0),
 }
 _SEARCH = ("sims", "depth", "c", "rollout", "init", "reuse", "horizon_depth", "backup_lambda")
 SCHEMA = "sciltl/sweep/1"        # the JSON Schema kind of sweep.json (docs/json.md)
@@ -175,9 +177,10 @@ def load_plan(path: str | Path) -> SweepPlan:
         raise _err(path, "`model:` must be a file name")
     runs, seed = doc.get("runs", 20), doc.get("seed", 0)
     jobs = doc.get("jobs", 1)
-    for key, v, lo in (("runs", runs, 1), ("seed", seed, 0), ("jobs", jobs, 1)):
+    for key, v, lo, hi in (("runs", runs, 1, MAX_STEPS), ("seed", seed, 0, MAX_SEED),
+                           ("jobs", jobs, 1, MAX_JOBS)):
         try:
-            _int(lo)(v)
+            _int(lo, hi)(v)
         except ValueError as e:
             raise _err(path, f"`{key}:` must be {e}") from None
     sched = doc.get("scheduler")

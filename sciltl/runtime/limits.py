@@ -14,6 +14,14 @@ from sciltl.errors import SciltlError
 # ``33 + 33·|A|`` bytes of node arrays and 16 belief-pool entries of 12 bytes (the engine's
 # reservation; ~6 are used on the drone), so about 390 bytes on the 5-action drone.
 MAX_TREE_NODES = 1 << 24
+# The most simulations of one decision: its tree then fills MAX_TREE_NODES (the root and one
+# node per simulation), so `--sims` and `check_limits` refuse the same values.
+MAX_SIMS = MAX_TREE_NODES - 1
+# The numbers every settings source (the command line, sweep files, the API) bounds the same:
+MAX_SEED = 2**63 - 1
+MAX_DEPTH = 1_000_000        # search depth: far past any horizon a decision can search
+MAX_STEPS = 10**9            # horizons and run counts
+MAX_JOBS = 1024              # worker processes of one experiment
 # Trees searched at once for one decision (``--threads``; each holds its share of the tree).
 MAX_THREADS = 256
 # ``lookahead_steps`` meaning every step of a rollout (a rollout never runs past its depth)
@@ -36,7 +44,7 @@ def tree_bytes_per_node(n_actions: int) -> int:
 
 def check_limits(model: Model, settings: MCTSSettings) -> None:
     """Refuse settings past the stated limits, with a ``SciltlError`` that names them."""
-    if settings.time_budget is None and settings.sims + 1 > MAX_TREE_NODES:
+    if settings.time_budget is None and settings.sims > MAX_SIMS:
         per = tree_bytes_per_node(model.n_actions)
         raise SciltlError(f"--sims {settings.sims}: a decision's tree is limited to "
                           f"{MAX_TREE_NODES:,} nodes (one per simulation; {per} bytes each "

@@ -1,5 +1,4 @@
 # sciltl explicit POMDP model; schema: docs/model-yaml.md
-name: drone
 variables:
   dx: {min: 0, max: 3}
   dy: {min: 0, max: 3}
@@ -4221,7 +4220,6 @@ observation:
   - [255, NW, 0.25]
   - [255, NE, 0.25]
   - [255, SE, 0.25]
-meta: {explicit: false}
 meta:
   a: &a ["x","x","x","x","x","x","x","x","x"]
   b: &b [*a,*a,*a,*a,*a,*a,*a,*a,*a]

@@ -193,7 +193,7 @@ class DFA:
         if not all(_is_int(x) for r in rows for x in r):
             raise ValueError("DFA JSON: 'delta' must hold state numbers")
         if not all(0 <= x < len(rows) for r in rows for x in r):   # before int32 takes them
-            raise ValueError(f"DFA JSON: 'delta' names a state outside 0..{len(rows) - 1}")
+            raise ValueError(f"DFA JSON: 'delta' points outside the state set 0..{len(rows) - 1}")
         delta = np.asarray(rows, dtype=np.int32)
         acc_ids = data["accepting"]
         if not isinstance(acc_ids, list) or not all(_is_int(q) for q in acc_ids):

@@ -37,14 +37,26 @@ class Diagnostic:
             lines = [f"{self.span}: {self.severity}: {self.message}"]
             text = sources.line(self.span.file, self.span.line) if sources else None
             if text is not None:
-                lines.append("    " + text.rstrip("\n").expandtabs(1))
+                text = text.rstrip("\n").expandtabs(1)
                 if self.span.end_line == self.span.line:
                     width = self.span.end_col - self.span.col
                 else:   # only the span's first line is shown: underline to its end
                     width = len(text.rstrip()) - self.span.col + 1
-                lines.append("    " + " " * (self.span.col - 1) + "^" + "~" * max(0, width - 1))
+                col = self.span.col
+                # A long line is shown around the caret (a 2 MB line was printed whole).
+                if len(text) > MAX_SHOWN:
+                    lo = max(0, col - 1 - MAX_SHOWN // 2)
+                    text = ("..." if lo else "") + text[lo:lo + MAX_SHOWN] + (
+                        "..." if lo + MAX_SHOWN < len(text) else "")
+                    col = col - lo + (3 if lo else 0)
+                    width = min(width, MAX_SHOWN)
+                lines.append("    " + text)
+                lines.append("    " + " " * (col - 1) + "^" + "~" * max(0, width - 1))
         lines.extend(f"note: {n}" for n in self.notes)
         return "\n".join(lines)
+
+
+MAX_SHOWN = 160     # characters of a source line shown under an error, around the caret
 
 
 class SourceMap:

@@ -106,3 +106,35 @@ def test_sims_past_the_tree_limit_is_a_clear_error():
 def test_model_and_dfa_limits_exist():
     assert model_build.MAX_STATES == 1 << 22
     assert dfa.EXPLICIT_MAX_PROPS == 20 and dfa.EXPLICIT_MAX_ENTRIES == 1 << 27
+
+
+def test_an_unclosed_comment_costs_little_and_its_error_line_is_short(tmp_path):
+    # `/\*(.|\n)*?\*/` held ~175 bytes a character of a comment that never closes (a 20 MB
+    # file: 3.5 GB); the pattern without alternation is linear. The error shows the line
+    # around the caret, not 2 MB of it.
+    import subprocess
+    import sys
+
+    f = tmp_path / "open.sciltl"
+    f.write_text("/*" + "a" * 2_000_000)
+    code = ("import resource, sys\nfrom sciltl.cli import main\n"
+            f"rc = main(['check', {str(f)!r}])\n"
+            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, rc, file=sys.stderr)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120)
+    *msg, last = r.stderr.strip().splitlines()
+    rss_kib, rc = map(int, last.split())
+    assert rc == 1 and rss_kib < 300 * 1024, (rss_kib, msg[:2])
+    assert all(len(line) < 400 for line in msg) and "1:1: error" in msg[0]
+
+
+@pytest.mark.parametrize("text,tokens", [
+    ("/* a * b */ const N = 1;", 1), ("/** x **/ const N = 1;", 1),
+    ("/* a /* b */ const N = 1;", 1), ("/* multi\nline * / */ const N = 1;", 1),
+    ("/**/ const N = 1; /* x */ const M = 2;", 2),
+])
+def test_block_comments_still_mean_what_they_did(text, tokens):
+    from sciltl.compiler.syntax.parser import parse
+
+    decls = parse(text + "\nspec s := F true;\n").decls
+    assert len(decls) == tokens + 1          # the constants, and the spec

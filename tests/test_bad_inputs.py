@@ -109,22 +109,29 @@ def test_model_and_dfa_limits_exist():
 
 
 def test_an_unclosed_comment_costs_little_and_its_error_line_is_short(tmp_path):
-    # `/\*(.|\n)*?\*/` held ~175 bytes a character of a comment that never closes (a 20 MB
-    # file: 3.5 GB); the pattern without alternation is linear. The error shows the line
-    # around the caret, not 2 MB of it.
+    # `/\*(.|\n)*?\*/` held ~175 bytes a character of a comment that never closes (a 2 MB
+    # file: 940 MB; 20 MB: 3.5 GB); the pattern without alternation is linear. Measured as
+    # the peak memory a 2 MB unclosed comment adds over a 2-byte one, each in a fresh process
+    # of the same environment. The error shows the line around the caret, not 2 MB of it.
     import subprocess
     import sys
 
-    f = tmp_path / "open.sciltl"
-    f.write_text("/*" + "a" * 2_000_000)
-    code = ("import resource, sys\nfrom sciltl.cli import main\n"
-            f"rc = main(['check', {str(f)!r}])\n"
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, rc, file=sys.stderr)\n")
-    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                       timeout=120)
-    *msg, last = r.stderr.strip().splitlines()
-    rss_kib, rc = map(int, last.split())
-    assert rc == 1 and rss_kib < 300 * 1024, (rss_kib, msg[:2])
+    def run(n: int) -> tuple[int, int, list[str]]:
+        f = tmp_path / f"open{n}.sciltl"
+        f.write_text("/*" + "a" * n)
+        code = ("import resource, sys\nfrom sciltl.cli import main\n"
+                f"rc = main(['check', {str(f)!r}])\n"
+                "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, rc, "
+                "file=sys.stderr)\n")
+        r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                           timeout=120)
+        *msg, last = r.stderr.strip().splitlines()
+        rss_kib, rc = map(int, last.split())
+        return rss_kib, rc, msg
+    small, rc0, _ = run(2)
+    big, rc, msg = run(2_000_000)
+    assert rc0 == rc == 1
+    assert big - small < 100 * 1024, (small, big)
     assert all(len(line) < 400 for line in msg) and "1:1: error" in msg[0]
 
 

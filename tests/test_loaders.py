@@ -68,10 +68,12 @@ def test_material_loads_with_listed_counts():
     files = sorted(p.name for p in _material().glob("*.POMDP"))
     assert sorted(r[0] for r in rows) == files and files
     for fname, S, A, Z in rows:
-        t0 = time.process_time()    # CPU seconds, not the wall clock of a shared machine
+        # CPU seconds of this thread, not the wall clock of a shared machine (nor the process's
+        # CPU time, which counts the threads earlier tests left running: 1.02 s once for mit)
+        t0 = time.thread_time()
         m = load_model(_material() / fname)
         assert (m.n_states, m.n_actions, m.n_obs) == (S, A, Z), fname
-        assert time.process_time() - t0 < 1.0, fname
+        assert time.thread_time() - t0 < 1.0, fname
         assert m.name == fname[: -len(".POMDP")]
 
 

@@ -37,40 +37,36 @@ def _fmt(x: float) -> str:
     return f"{x:.12g}"
 
 
+def _check_csr(t: str, indptr: np.ndarray, indices: list[np.ndarray],
+               probs: list[np.ndarray], A: int, S: int, n_cols: int, what: str) -> None:
+    """The CSR rows of table ``t`` (T or O): one pointer row per action over S states, and
+    column indices in ``0..n_cols-1``."""
+    if indptr.shape != (A, S + 1):
+        raise ValueError(f"Model.{t}_indptr has shape {indptr.shape}, expected {(A, S + 1)}")
+    if len(indices) != A or len(probs) != A:
+        raise ValueError(f"Model.{t}_indices / {t}_probs need one array per action")
+    for a in range(A):
+        n = int(indptr[a, -1])
+        if indptr[a, 0] != 0 or np.any(np.diff(indptr[a]) < 0):
+            raise ValueError(f"Model.{t}_indptr[{a}] is not a CSR pointer array")
+        if indices[a].shape != (n,) or probs[a].shape != (n,):
+            raise ValueError(f"Model.{t}_indices/{t}_probs[{a}] do not match {t}_indptr")
+        if n and (indices[a].min() < 0 or indices[a].max() >= n_cols):
+            raise ValueError(f"Model.{t}_indices[{a}] has {what} index out of range")
+
+
 def _check_shapes(m: Model) -> None:
     """Array shapes are the producer's contract, not the user's: a mismatch is a bug."""
     S, A, Z = m.n_states, m.n_actions, m.n_obs
     if (m.values.ndim != 2 or m.values.shape[1] != len(m.var_names)
             or len(m.domains) != len(m.var_names)):
         raise ValueError("Model.values must be (S, V) with one domain per variable")
-    if m.T_indptr.shape != (A, S + 1):
-        raise ValueError(f"Model.T_indptr has shape {m.T_indptr.shape}, expected {(A, S + 1)}")
-    if len(m.T_indices) != A or len(m.T_probs) != A:
-        raise ValueError("Model.T_indices / T_probs need one array per action")
+    _check_csr("T", m.T_indptr, m.T_indices, m.T_probs, A, S, S, "a state")
+    _check_csr("O", m.O_indptr, m.O_indices, m.O_probs, A, S, Z, "an observation")
     for a in range(A):
-        n = int(m.T_indptr[a, -1])
-        if m.T_indptr[a, 0] != 0 or np.any(np.diff(m.T_indptr[a]) < 0):
-            raise ValueError(f"Model.T_indptr[{a}] is not a CSR pointer array")
-        if m.T_indices[a].shape != (n,) or m.T_probs[a].shape != (n,):
-            raise ValueError(f"Model.T_indices/T_probs[{a}] do not match T_indptr")
-        if n and (m.T_indices[a].min() < 0 or m.T_indices[a].max() >= S):
-            raise ValueError(f"Model.T_indices[{a}] has a state index out of range")
-    if m.O_indptr.shape != (A, S + 1):
-        raise ValueError(f"Model.O_indptr has shape {m.O_indptr.shape}, expected {(A, S + 1)}")
-    if len(m.O_indices) != A or len(m.O_probs) != A:
-        raise ValueError("Model.O_indices / O_probs need one array per action")
-    for a in range(A):
-        n = int(m.O_indptr[a, -1])
-        ptr = m.O_indptr[a]
-        if ptr[0] != 0 or np.any(np.diff(ptr) < 0):
-            raise ValueError(f"Model.O_indptr[{a}] is not a CSR pointer array")
-        ix = m.O_indices[a]
-        if ix.shape != (n,) or m.O_probs[a].shape != (n,):
-            raise ValueError(f"Model.O_indices/O_probs[{a}] do not match O_indptr")
-        if n and (ix.min() < 0 or ix.max() >= Z):
-            raise ValueError(f"Model.O_indices[{a}] has an observation index out of range")
-        # Ascending within each row: a step down is allowed only where a row starts.
-        if n > 1:
+        # Observations ascend within each row: a step down only where a row starts.
+        ptr, ix = m.O_indptr[a], m.O_indices[a]
+        if int(ptr[-1]) > 1:
             same_row = np.diff(np.repeat(np.arange(S, dtype=np.int32), np.diff(ptr))) == 0
             if np.any(same_row & (np.diff(ix) <= 0)):
                 raise ValueError(f"Model.O_indices[{a}] is not ascending within its rows")

@@ -4,6 +4,15 @@ from __future__ import annotations
 import numpy as np
 
 
+def row_entries(indptr: np.ndarray, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the entries of the CSR rows ``rows`` are, row after row (``indptr[r]`` to
+    ``indptr[r + 1]`` for each ``r``, concatenated), and each row's length: one gather, no
+    Python loop."""
+    starts = indptr[rows]
+    lens = indptr[rows + 1] - starts
+    return np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(int(lens.sum())), lens
+
+
 def by_target(src: np.ndarray, dst: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
     """The edges ``src[k] -> dst[k]`` of a graph of ``n`` nodes grouped by target: ``(pred,
     ptr)``, the sources of the edges into node ``v`` being ``pred[ptr[v]:ptr[v + 1]]``. One
@@ -27,9 +36,7 @@ def steps_back(grouped: tuple[np.ndarray, np.ndarray], target: np.ndarray) -> np
     k = 0
     while frontier.size:
         k += 1
-        starts = ptr[frontier]
-        lens = ptr[frontier + 1] - starts
-        at = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(int(lens.sum()))
+        at, _ = row_entries(ptr, frontier)
         cand = np.unique(pred[at])
         frontier = cand[d[cand] < 0]
         d[frontier] = k

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sciltl.core.graph import row_entries
 from sciltl.core.model import Model
 from sciltl.errors import SciltlError
 
@@ -112,15 +113,11 @@ def _predict_pairs(model: Model, ptr: np.ndarray, idx: np.ndarray, p: np.ndarray
     successors, so the cost is that of the successors, not of the state space."""
     S = model.n_states
     K = ptr.shape[0] - 1
-    tptr = model.T_indptr[a]
-    starts = tptr[idx]
-    lens = tptr[idx + 1] - starts
-    total = int(lens.sum())
-    if total == 0:
+    # Every successor entry of every support state.
+    offs, lens = row_entries(model.T_indptr[a], idx)
+    if offs.size == 0:
         z = np.zeros(0, np.int64)
         return z, z.copy(), np.zeros(0)
-    # Positions of every successor entry of every support state, without a Python loop.
-    offs = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(total)
     ent_k = np.repeat(np.arange(K, dtype=np.int64), np.diff(ptr))
     key = np.repeat(ent_k, lens) * S + model.T_indices[a][offs].astype(np.int64)
     w = np.repeat(p, lens) * model.T_probs[a][offs]
@@ -201,11 +198,7 @@ def _joint(model: Model, ps: np.ndarray, mass: np.ndarray,
     """``P(s', o | b, a)`` of every predicted pair and observation with a non-zero product, as
     ``(pair, o, mass · O(a, s', o))``, by pair then ``o``: the CSR rows of the predicted states
     only."""
-    optr = model.O_indptr[a]
-    starts = optr[ps]
-    lens = optr[ps + 1] - starts
-    total = int(lens.sum())
-    offs = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(total)
+    offs, lens = row_entries(model.O_indptr[a], ps)
     r = np.repeat(np.arange(ps.size, dtype=np.int64), lens)
     v = mass[r] * model.O_probs[a][offs]
     keep = v != 0.0          # a product that underflows is no child, as in the dense table

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from sciltl.core.graph import row_entries
 from sciltl.core.labels import ExtremeAtom, Labeling, LinearAtom, PropExpr, holds
 from sciltl.runtime.belief import SparseBelief
 
@@ -200,12 +201,7 @@ _OPS = {v: k for k, v in OP_CODES.items()}
 
 def _entries(cl: CompiledLabeling, idx: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """For every support entry, its inverted-index entries: ``(offsets, lens)``."""
-    starts = cl.inv_ptr[idx]
-    lens = cl.inv_ptr[idx + 1] - starts
-    total = int(lens.sum())
-    # Positions of every entry of every support state, without a Python loop.
-    offs = np.repeat(starts - np.cumsum(lens) + lens, lens) + np.arange(total)
-    return offs, lens
+    return row_entries(cl.inv_ptr, idx)
 
 
 def batch_atom_values(cl: CompiledLabeling, ptr: np.ndarray, idx: np.ndarray,

@@ -29,7 +29,7 @@ from typing import Any, Callable
 import numpy as np
 
 from sciltl.core.dfa import DFA
-from sciltl.core.graph import by_target, steps_back
+from sciltl.core.graph import by_target, row_entries, steps_back
 from sciltl.core.labels import Labeling
 from sciltl.core.model import Model
 from sciltl.runtime.belief import SparseBelief
@@ -479,10 +479,7 @@ def _rows_differ(model: Model, a: int, pm: np.ndarray, po: np.ndarray,
     Z = max(model.n_obs, 1)
     keys, vals = [], []
     for rows, sign in ((pm, 1.0), (po, -1.0)):
-        starts = ptr[rows]
-        ln = ptr[rows + 1] - starts
-        total = int(ln.sum())
-        offs = np.repeat(starts - np.cumsum(ln) + ln, ln) + np.arange(total)
+        offs, ln = row_entries(ptr, rows)
         keys.append(np.repeat(np.arange(rows.size, dtype=np.int64), ln) * Z + ix[offs])
         vals.append(sign * p[offs])
     key = np.concatenate(keys)
